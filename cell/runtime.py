@@ -1,16 +1,24 @@
-"""The cell runtime: pairs packed under the PackML state machine, each pair in the production log.
+"""The cell runtime: pairs packed under the PackML state machine, each pair one cycle of the production log.
 
 :class:`CellRuntime` owns a :class:`cell.packml.CellStateMachine` and runs the acting states:
 Resetting (arm home) -> Idle, Starting -> Execute, Execute = pairs one after another with the tree
-ticked only while ``may_tick_tree``; a hold, suspend, stop or abort (operator command or fault)
-interrupts the pair within one tick (the running skill is cancelled and the arm stopped), the acting
-state is completed (Holding -> Held, ...), and after unhold/unsuspend the interrupted pair resumes
-from what is on the table (no reset). A guard halt of the tree (protective or emergency stop, device
-lost) is reported to the machine as a fault. When the pairs are done: Completing -> Complete.
+ticked only while ``may_tick_tree``. A hold, suspend, stop or abort (operator command or fault)
+interrupts the pair within one tick (the running skill is cancelled and the arm stopped) and the
+acting state is completed (Holding -> Held, ...). A guard halt of the tree is reported as a fault:
+an emergency stop aborts; a protective stop, the arm's watchdog or a lost arm or gripper hold; a lost
+camera while no skill was running suspends (an external condition: nothing was moving).
+
+A held or suspended pair is **the same pair** after unhold/unsuspend: the world is not reset, the
+shoes stay where they are, the tree perceives and re-plans from them, and the production log keeps
+one cycle for it with the interruption noted as steps (``hold``/``suspend`` then ``resume``). Before
+every attempt the devices are checked: an arm still in a protective stop or a device still missing
+after an unhold puts the cell straight back into Held (or Suspended), without a motion. When the
+pairs are done: Completing -> Complete.
 
 ``auto=True`` (a person's ``cell run``) issues reset and start itself and ends the run in any wait
-state nobody can leave (Held, Suspended, Stopped, Aborted). ``auto=False`` (``cell run --control``)
-waits for an operator's commands on ``cell/command``, as an unattended station must.
+state nobody can leave (Held, Suspended, Stopped, Aborted); a pair left unfinished there is logged
+as stopped. ``auto=False`` (``cell run --control``) waits for an operator's commands on
+``cell/command``, as an unattended station must.
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ from __future__ import annotations
 import time
 import uuid
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import py_trees
@@ -26,14 +35,36 @@ from behaviours.world_model import StepRecord
 from cell.packml import CellStateMachine, Command, Severity, State
 from cell.pairs import PAIR_TIMEOUT_S, PairHooks, pack_pair, pick_combo
 from cell.production_log import Outcome, ProductionLog
+from hal.interfaces import DeviceError
 from hal.messages import GripperCommand
+from skills.results import SkillStatus
 from trees.loader import TreeSpec
 
 INTERRUPTING = {State.HOLDING: "hold", State.SUSPENDING: "suspend", State.STOPPING: "stop",
                 State.ABORTING: "abort"}
-"""Acting states that end a running pair, and the word the summary gives for it."""
+"""Acting states that end a running pair attempt, and the word the summary gives for it."""
+RESUMABLE = frozenset({State.HOLDING, State.SUSPENDING})
+"""Where an interrupted pair waits to be resumed (the same pair, after unhold/unsuspend)."""
+EXTERNAL_DEVICES = frozenset({"camera"})
+"""Devices whose loss, while nothing moves, is an external condition (suspend) rather than a stop (hold)."""
 
 POLL_S = 0.02
+STOP_DETAIL_WAIT_S = 1.0
+"""How long the runtime waits for the arm's answer to the motion a stop cut short (to name the cause)."""
+
+
+@dataclass
+class _Cycle:
+    """One pair across its attempts: a hold or suspend interrupts an attempt, unhold/unsuspend resumes it."""
+
+    index: int
+    seed: int
+    combo: str
+    cycle_id: int | None
+    attempts: list[dict[str, Any]] = field(default_factory=list)
+    interruptions: list[dict[str, Any]] = field(default_factory=list)
+    steps: list[dict[str, Any]] = field(default_factory=list)
+    interrupted_at: float | None = None
 
 
 class CellRuntime:
@@ -59,39 +90,39 @@ class CellRuntime:
         self.run_id = uuid.uuid4().hex[:12]
         self.summaries: list[dict[str, Any]] = []
         self.end_reason: str | None = None
+        self._pending: _Cycle | None = None
+        self._done = 0
 
     # ------------------------------------------------------------------------------ the loop
 
     def run(self, pairs: int, combo: str, seed: int) -> list[dict[str, Any]]:
-        """Pack ``pairs`` pairs (pair i: seed + i); returns the summaries of pairs that ended (not resumed)."""
+        """Pack ``pairs`` pairs (pair i: seed + i); returns the summaries of the pairs that ended."""
         if self.log is not None:
             self.log.mark_interrupted()
         if self.auto:
             self._command(Command.RESET)
-        done, resume = 0, False
         waited_since = time.monotonic()
         while True:
             state = self.machine.state
             if state is State.RESETTING:
                 self.station.skills.home()
                 self.machine.state_complete()
+            elif state in (State.STOPPING, State.ABORTING):
+                if self._pending is not None:  # a held pair that will not be resumed: it ends here
+                    self._finish(self._pending, f"{INTERRUPTING[state]} while {self._pending_state()}")
+                self.machine.state_complete()
             elif state in (State.STARTING, State.UNHOLDING, State.UNSUSPENDING, State.CLEARING,
-                           State.HOLDING, State.SUSPENDING, State.STOPPING, State.ABORTING):
+                           State.HOLDING, State.SUSPENDING):
                 self.machine.state_complete()  # nothing is moving: the pair loop stopped the arm already
             elif state is State.EXECUTE:
-                if done >= pairs:
+                if self._pending is None and self._done >= pairs:
                     self.machine.state_complete()  # Execute -> Completing: the order is done
                     continue
-                summary = self._pair(done, combo, seed + done, resume)
-                interrupted = summary.get("interrupted")
-                resume = interrupted in ("hold", "suspend")
-                if not resume:
-                    done += 1
-                    self.summaries.append(summary)
-                    if self.on_summary is not None:
-                        self.on_summary(summary)
-                self._report_halt(summary)
-                waited_since = time.monotonic()
+                problem = self._device_problem()
+                if problem is not None:  # unheld with the arm still stopped or a device still gone
+                    self.machine.fault(problem[0], problem[1], source="device check")
+                    continue
+                self._attempt(combo, seed)
             elif state is State.COMPLETING:
                 self.machine.state_complete()
             elif state is State.COMPLETE:
@@ -101,10 +132,12 @@ class CellRuntime:
             elif self.auto:
                 self.end_reason = f"the cell is {state.value}" + (
                     f": {self.machine.last_fault.reason}" if self.machine.last_fault else "")
+                self._abandon_pending()
                 return self.summaries
             else:  # a wait state: an operator decides (cell command ...)
                 if self.wait_timeout_s is not None and time.monotonic() - waited_since > self.wait_timeout_s:
                     self.end_reason = f"no operator command within {self.wait_timeout_s} s in state {state.value}"
+                    self._abandon_pending()
                     return self.summaries
                 time.sleep(POLL_S)
                 continue
@@ -115,30 +148,58 @@ class CellRuntime:
         if not result.ok:
             raise RuntimeError(f"PackML: {result.reason}")
 
-    # ------------------------------------------------------------------------------ one pair
+    def _pending_state(self) -> str:
+        return "held" if self._pending is not None and self._pending.interruptions \
+            and self._pending.interruptions[-1]["state"] == State.HELD.value else "suspended"
 
-    def _pair(self, index: int, combo: str, seed: int, resume: bool) -> dict[str, Any]:
-        if self.recorder is not None and not resume:
-            self.recorder.start_pair(index)
+    # ------------------------------------------------------------------------------ one attempt
+
+    def _attempt(self, combo: str, seed: int) -> None:
+        """Run the pending pair (resumed) or the next one; decide whether it ended or waits to resume."""
+        cycle, resume = self._pending, self._pending is not None
+        if cycle is None:
+            cycle = self._new_cycle(combo, seed + self._done)
+        else:
+            self._note_resume(cycle)
         if self.faults is not None:
-            self.faults.begin_pair(index, resume)
-        if resume:
-            self._release_held_shoe()
-        if self.station.control is not None and not resume:
-            combo = pick_combo(self.station, combo, seed)
-        cycle = self._begin_cycle(combo, seed) if self.log is not None else None
+            self.faults.begin_pair(cycle.index, resume)
         hooks = PairHooks(gate=self._gate, tick=self._tick,
-                          step=(lambda record: self._log_step(cycle, record)) if cycle is not None else None)
-        label = f"pair {index + 1}" + (" (resumed)" if resume else "")
-        summary = pack_pair(self.station, self.spec, combo, seed, quiet=self.quiet, recorder=self.recorder,
-                            pair_timeout_s=self.pair_timeout_s, out=self.out, label=label, reset=not resume,
-                            hooks=hooks)
+                          step=(lambda record: self._log_step(cycle, record)) if cycle.cycle_id is not None
+                          else None)
+        label = f"pair {cycle.index + 1}" + (" (resumed)" if resume else "")
+        try:
+            if resume:
+                self._release_held_shoe()
+            summary = pack_pair(self.station, self.spec, cycle.combo, cycle.seed, quiet=self.quiet,
+                                recorder=self.recorder, pair_timeout_s=self.pair_timeout_s, out=self.out,
+                                label=label, reset=not resume, hooks=hooks)
+        except (RuntimeError, DeviceError) as exc:  # the arm could not go home, the world could not reset
+            summary = {"success": False, "combo": cycle.combo, "shoe": self.spec.shoe_type, "seed": cycle.seed,
+                       "tree": str(self.spec.path), "toppling_count": 0, "retries": 0, "robot_time_s": 0.0,
+                       "wall_time_s": 0.0, "steps": [], "failure": f"could not run the pair: {exc}", "final": None,
+                       "halt_reason": f"could not run the pair: {exc}"}
         self.machine.set_step(None)
-        if cycle is not None:
-            self._end_cycle(cycle, summary)
+        cycle.attempts.append(summary)
+        cycle.steps.extend(summary["steps"])
+        self._report_halt(summary)
+        stopped = summary.get("interrupted") is not None or summary.get("halt_reason") is not None
+        if stopped and not summary["success"] and self.machine.state in RESUMABLE:
+            self._note_interruption(cycle, summary)
+            self._pending = cycle
+        else:
+            self._finish(cycle)
+
+    def _new_cycle(self, combo: str, seed: int) -> _Cycle:
+        index = self._done
         if self.recorder is not None:
-            self.recorder.summary(summary)
-        return summary
+            self.recorder.start_pair(index)
+        if self.station.control is not None:
+            combo = pick_combo(self.station, combo, seed)
+        cycle_id = None
+        if self.log is not None:
+            cycle_id = self.log.begin_cycle(shoe_type=self.spec.shoe_type, box=self._box_name(),
+                                            initial_combo=combo, run_id=self.run_id, seed=seed)
+        return _Cycle(index, seed, combo, cycle_id)
 
     def _release_held_shoe(self) -> None:
         """A hold may have stopped the arm with a shoe in the gripper: open it there before resuming.
@@ -160,15 +221,92 @@ class CellRuntime:
         tip = root.tip()
         self.machine.set_step(None if tip is None else tip.name)
 
+    # ------------------------------------------------------------------------------ faults
+
     def _report_halt(self, summary: dict[str, Any]) -> None:
         """A guard halt (unsafe arm, device lost) is a fault of the cell, not only of the pair."""
         reason = summary.get("halt_reason")
         if reason is None:
             return
-        severity = Severity.EMERGENCY if "emergency" in reason else Severity.PROTECTIVE
-        self.machine.fault(reason, severity, source="safety guard")
+        detail = self._stop_detail()
+        if detail is not None and detail not in reason:
+            reason = f"{reason} ({detail})"
+            summary["halt_reason"] = reason
+            summary["failure"] = reason
+        self.machine.fault(reason, self._severity(reason, _skill_cut_short(summary)), source="safety guard")
 
-    # ------------------------------------------------------------------------------ production log
+    def _severity(self, reason: str, moving: bool) -> Severity:
+        """Emergency stop: abort. A camera lost while nothing moved: external (suspend). Else: hold."""
+        if "emergency" in reason:
+            return Severity.EMERGENCY
+        health = self.station.health
+        missing = set(health.missing_devices()) or _missing_in(reason)
+        if missing and missing <= EXTERNAL_DEVICES and not moving and health.arm_problem() is None:
+            return Severity.EXTERNAL
+        return Severity.PROTECTIVE
+
+    def _device_problem(self) -> tuple[str, Severity] | None:
+        """Why no pair may start now (arm unsafe, device missing) and how bad, or None."""
+        health = self.station.health
+        missing = health.missing_devices()
+        arm = None if "arm" in missing else health.arm_problem()
+        if not missing and arm is None:
+            return None
+        reason = "; ".join(([f"device missing: {', '.join(missing)}"] if missing else []) + ([arm] if arm else []))
+        return f"cannot run the pair: {reason}", self._severity(reason, moving=False)
+
+    def _stop_detail(self) -> str | None:
+        """What the arm said when it cut the last motion short (e.g. its watchdog), if it says."""
+        arm = _device_arm(self.station)
+        if arm is None:
+            return None
+        deadline = time.monotonic() + STOP_DETAIL_WAIT_S
+        while getattr(arm, "is_executing", False) and time.monotonic() < deadline:
+            time.sleep(0.005)  # the reply to the motion the stop cut short is on its way
+        detail = getattr(arm, "last_stop_detail", None)
+        return str(detail) if detail else None
+
+    # ------------------------------------------------------------------------------ the cycle's record
+
+    def _note_interruption(self, cycle: _Cycle, summary: dict[str, Any]) -> None:
+        held = self.machine.state is State.HOLDING
+        why = summary.get("halt_reason") or (
+            self.machine.last_fault.reason if self.machine.last_fault is not None and summary.get("interrupted")
+            not in ("hold", "suspend") else f"{summary.get('interrupted')} by the operator")
+        entry = {"state": (State.HELD if held else State.SUSPENDED).value, "reason": why,
+                 "step": len(cycle.steps)}
+        cycle.interruptions.append(entry)
+        cycle.interrupted_at = time.monotonic()
+        skill, result = ("hold", "held") if held else ("suspend", "suspended")
+        cycle.steps.append({"skill": skill, "result": result, "message": why, "shoe_state": None})
+        if cycle.cycle_id is not None:
+            assert self.log is not None
+            self.log.record_step(cycle.cycle_id, skill=skill, result=result, message=why)
+
+    def _note_resume(self, cycle: _Cycle) -> None:
+        waited = 0.0 if cycle.interrupted_at is None else time.monotonic() - cycle.interrupted_at
+        message = f"the same pair resumed after {waited:.1f} s {cycle.interruptions[-1]['state'].lower()}"
+        cycle.steps.append({"skill": "resume", "result": "resumed", "message": message, "shoe_state": None})
+        if cycle.cycle_id is not None:
+            assert self.log is not None
+            self.log.record_step(cycle.cycle_id, skill="resume", result="resumed", message=message)
+
+    def _abandon_pending(self) -> None:
+        if self._pending is not None:
+            self._finish(self._pending, f"the run ended while the cell was {self.machine.state.value}")
+
+    def _finish(self, cycle: _Cycle, ended_by: str | None = None) -> None:
+        """The pair ended (packed, failed, stopped, aborted, or left while held): one summary, one cycle."""
+        self._pending = None
+        self._done += 1
+        summary = _merged(cycle, ended_by)
+        self.summaries.append(summary)
+        if cycle.cycle_id is not None:
+            self._end_cycle(cycle.cycle_id, summary)
+        if self.recorder is not None:
+            self.recorder.summary(summary)
+        if self.on_summary is not None:
+            self.on_summary(summary)
 
     def _box_name(self) -> str:
         control = self.station.control
@@ -177,26 +315,64 @@ class CellRuntime:
         world = getattr(self.station, "world", None)
         return str(world.box_model.name) if world is not None else "unknown"
 
-    def _begin_cycle(self, combo: str, seed: int) -> int:
-        assert self.log is not None
-        return self.log.begin_cycle(shoe_type=self.spec.shoe_type, box=self._box_name(), initial_combo=combo,
-                                    run_id=self.run_id, seed=seed)
-
-    def _log_step(self, cycle: int, record: StepRecord) -> None:
-        assert self.log is not None
-        self.log.record_step(cycle, skill=record.skill, result=record.result, message=record.message,
+    def _log_step(self, cycle: _Cycle, record: StepRecord) -> None:
+        assert self.log is not None and cycle.cycle_id is not None
+        self.log.record_step(cycle.cycle_id, skill=record.skill, result=record.result, message=record.message,
                              duration_s=record.robot_time_s)
 
-    def _end_cycle(self, cycle: int, summary: dict[str, Any]) -> None:
+    def _end_cycle(self, cycle_id: int, summary: dict[str, Any]) -> None:
         assert self.log is not None
-        interrupted = summary.get("interrupted")
-        if summary["success"]:
-            outcome = Outcome.SUCCESS
-        elif interrupted == "abort" or "emergency" in str(summary.get("halt_reason") or ""):
-            outcome = Outcome.ABORTED
-        elif interrupted is not None:
-            outcome = Outcome.STOPPED
-        else:
-            outcome = Outcome.FAILURE
-        self.log.end_cycle(cycle, outcome=outcome, failure_reason=summary["failure"], retries=summary["retries"],
-                           robot_time_s=summary["robot_time_s"], toppling_count=summary["toppling_count"])
+        self.log.end_cycle(cycle_id, outcome=_outcome(summary), failure_reason=summary["failure"],
+                           retries=summary["retries"], robot_time_s=summary["robot_time_s"],
+                           toppling_count=summary["toppling_count"])
+
+
+def _merged(cycle: _Cycle, ended_by: str | None) -> dict[str, Any]:
+    """The pair's summary over all its attempts: the last one's result, the totals of all of them."""
+    last = dict(cycle.attempts[-1])
+    for key in ("toppling_count", "retries"):
+        last[key] = sum(int(a[key]) for a in cycle.attempts)
+    for key in ("robot_time_s", "wall_time_s"):
+        last[key] = round(sum(float(a[key]) for a in cycle.attempts), 3)
+    last["steps"] = list(cycle.steps)
+    last["interruptions"] = list(cycle.interruptions)
+    if ended_by is not None:  # held or suspended, and never resumed
+        last["success"] = False
+        last["interrupted"] = ended_by
+        last["failure"] = f"{last.get('failure') or 'interrupted'}; {ended_by}"
+    return last
+
+
+def _outcome(summary: dict[str, Any]) -> Outcome:
+    interrupted = str(summary.get("interrupted") or "")
+    if summary["success"]:
+        return Outcome.SUCCESS
+    if interrupted.startswith("abort") or "emergency" in str(summary.get("halt_reason") or ""):
+        return Outcome.ABORTED
+    if interrupted:
+        return Outcome.STOPPED
+    return Outcome.FAILURE
+
+
+def _skill_cut_short(summary: dict[str, Any]) -> bool:
+    """Whether the halt cancelled a running skill (the tree records it as canceled when preempted)."""
+    steps = summary.get("steps") or []
+    return bool(steps) and steps[-1].get("result") == SkillStatus.CANCELED.value
+
+
+def _missing_in(reason: str) -> set[str]:
+    """The devices a guard's ``device missing: a, b`` reason names (when they are back already)."""
+    marker = "device missing:"
+    if marker not in reason:
+        return set()
+    names = reason.split(marker, 1)[1].split(";")[0].split("(")[0]
+    return {n.strip() for n in names.split(",") if n.strip()}
+
+
+def _device_arm(station: Any) -> Any:
+    """The arm device the station moves (a zenoh client or the simulated arm), for its stop detail."""
+    arm = getattr(station, "arm", None)
+    if arm is None:
+        sim = getattr(station, "station", None)
+        arm = getattr(sim, "arm", None)
+    return arm

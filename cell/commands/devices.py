@@ -19,6 +19,7 @@ from types import FrameType
 
 from cell.commands.arguments import loopback_endpoint
 from cell.sim_control import SimulatedCell, possible_combos
+from hal.sim.devices import DEFAULT_WATCHDOG_S
 from hal.sim.hooks import EmptyWorld, WorldHooks
 from hal.sim.station import SimStation
 from hal.transport.config import (
@@ -53,6 +54,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     p.add_argument("--lease-ms", default=DEFAULT_LEASE_MS, type=int,
                    help=f"zenoh link lease in ms: how fast a hung process is noticed (default {DEFAULT_LEASE_MS})")
     p.add_argument("--state-rate", default=500.0, type=float, help="arm/state rate in Hz (default 500)")
+    p.add_argument("--watchdog-s", default=DEFAULT_WATCHDOG_S, type=_watchdog, metavar="S",
+                   help=f"the arm makes a protective stop (outcome watchdog) when no controller heartbeat "
+                        f"(arm/heartbeat) came for S real seconds during a motion; 0 or off disables it "
+                        f"(default {DEFAULT_WATCHDOG_S})")
     p.add_argument("--world", choices=("cell", "empty"), default="cell",
                    help="cell: shoes and box, with sim/reset and sim/world (default); empty: an empty table")
     p.add_argument("--shoe", default="sports", help="shoe type of the simulator's catalogue (default sports)")
@@ -73,11 +78,24 @@ def _time_scale(text: str) -> float:
     return value
 
 
+def _watchdog(text: str) -> float | None:
+    if text.strip().lower() in ("0", "off", "none"):
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"watchdog {text!r} is not a number of seconds (or off)") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"watchdog must be a positive number of seconds or off, got {text!r}")
+    return value or None
+
+
 def _host(args: argparse.Namespace, hooks_factory: HooksFactory | None) -> SimulatedCell | SimStation:
     """The simulated side: a cell world with sim control, or the devices on ``hooks_factory``'s world."""
     if hooks_factory is None and args.world == "cell":
         cell = SimulatedCell(args.shoe, args.box or args.shoe, seed=args.seed, time_scale=args.time_scale,
                              state_rate_hz=args.state_rate)
+        cell.station.arm.watchdog_s = args.watchdog_s
         if args.combo is not None:
             if args.combo not in possible_combos(cell.world):
                 cell.close()
@@ -85,7 +103,10 @@ def _host(args: argparse.Namespace, hooks_factory: HooksFactory | None) -> Simul
                                  f"(possible: {', '.join(possible_combos(cell.world))})")
             cell.world.reset(args.combo, seed=args.seed)
         return cell
-    return SimStation((hooks_factory or HOOKS_FACTORY)(), time_scale=args.time_scale, state_rate_hz=args.state_rate)
+    station = SimStation((hooks_factory or HOOKS_FACTORY)(), time_scale=args.time_scale,
+                         state_rate_hz=args.state_rate)
+    station.arm.watchdog_s = args.watchdog_s
+    return station
 
 
 def run(args: argparse.Namespace, hooks_factory: HooksFactory | None = None) -> int:
@@ -117,8 +138,9 @@ def run(args: argparse.Namespace, hooks_factory: HooksFactory | None = None) -> 
             servers = host.serve(session, keys)
             try:
                 what = "arm, gripper, camera" + (", sim" if isinstance(host, SimulatedCell) else "")
+                watchdog = "off" if args.watchdog_s is None else f"{args.watchdog_s} s"
                 print(f"{READY_LINE}: {what} of {keys.prefix} on {args.endpoint} "
-                      f"(time scale {args.time_scale})", flush=True)
+                      f"(time scale {args.time_scale}, arm watchdog {watchdog})", flush=True)
                 while not stop.wait(0.5):
                     pass
             finally:

@@ -49,6 +49,10 @@ from hal.trajectory_limits import START_TOLERANCE, validate_trajectory
 __all__ = ["SimArm", "SimCamera", "SimGripper", "validate_trajectory"]
 
 _RESET_NEEDED = (ArmMode.PROTECTIVE_STOP, ArmMode.EMERGENCY_STOP, ArmMode.FAULT)
+DEFAULT_WATCHDOG_S = 0.5
+"""The simulated arm's watchdog in ``cell devices --sim`` and the embedded station (real seconds)."""
+_OWN_STALL_S = 0.02
+"""A control cycle that came this much later than planned means the simulator itself was stalled."""
 
 
 class _SimConnection:
@@ -118,8 +122,12 @@ class SimArm(_SimConnection, Arm):
     A second ``execute`` while one runs is refused (:class:`CommandRefusedError`), never queued.
     After a protective or emergency stop (or a fault) every ``execute`` is refused until ``reset()``.
 
-    ``watchdog_s`` (sim seconds, optional): during a motion, if ``heartbeat()`` was not called for
-    that long the arm makes a protective stop, as a real controller does when its host goes silent.
+    ``watchdog_s`` (real seconds, optional): during a motion, if ``heartbeat()`` was not called for
+    that long the arm makes a protective stop (outcome ``watchdog``), as a real robot controller does
+    when its host goes silent. It counts wall-clock time, not sim time, because what it watches is a
+    controller process and its link, which live in real time whatever the simulator's time scale (at
+    an infinite scale a motion takes almost no real time, so only a controller that is already
+    silent when the motion starts can trip it). The watchdog can be set or cleared between motions.
     """
 
     def __init__(self, robot: RobotDescription, hooks: WorldHooks, clock: SimClock,
@@ -149,8 +157,9 @@ class SimArm(_SimConnection, Arm):
         self._stop_requested_at: float | None = None
         self._halted = threading.Event()
         self._halted.set()
-        self._last_heartbeat = 0.0
+        self._last_heartbeat = time.monotonic()
         self.last_motion: MotionRecord | None = None
+        self.heartbeats = 0
 
     def close(self) -> None:
         """Stop a running motion, then disconnect (safe twice)."""
@@ -173,6 +182,23 @@ class SimArm(_SimConnection, Arm):
     @property
     def is_moving(self) -> bool:
         return self._busy
+
+    @property
+    def is_executing(self) -> bool:
+        """An execute is under way (same as ``is_moving``; the name the cell runtime asks for)."""
+        return self._busy
+
+    @property
+    def last_stop_detail(self) -> str | None:
+        """Why the last motion was cut short by the arm itself (a stop, the watchdog), or None.
+
+        None when the last motion completed or was stopped on request (``stop()``): only a cause the
+        operator must know about is reported.
+        """
+        record = self.last_motion
+        if record is None or record.outcome in ("completed", "stopped", "timeout"):
+            return None
+        return f"the arm reports: motion {record.outcome.replace('_', ' ')} after {record.t[-1]:.3f} s"
 
     # ---------------------------------------------------------------- motion
 
@@ -225,15 +251,21 @@ class SimArm(_SimConnection, Arm):
         grid = np.minimum(np.arange(n + 1) * self.cycle, duration)
         q_all, qd_all = sample_trajectory(traj, grid)
         start = self.clock.now()
-        self._last_heartbeat = start
+        self._last_heartbeat = checked = time.monotonic()
+        cycle_real = self.clock.real_seconds(self.cycle)
         executed = 1
         outcome = "completed"
         for k in range(1, n + 1):
             self.clock.sleep_until(start + grid[k])
             reason = self._stop_reason
-            if reason is None and self.watchdog_s is not None \
-                    and self.clock.now() - self._last_heartbeat > self.watchdog_s:
-                reason = self._request_stop("watchdog", ArmMode.PROTECTIVE_STOP)
+            if reason is None and self.watchdog_s is not None:
+                now = time.monotonic()
+                own_stall = now - checked - cycle_real - _OWN_STALL_S
+                if own_stall > 0:  # this loop itself did not run (its process was descheduled): not
+                    self._last_heartbeat += own_stall  # the controller's silence, so it is forgiven
+                checked = now
+                if now - self._last_heartbeat > self.watchdog_s:
+                    reason = self._request_stop("watchdog", ArmMode.PROTECTIVE_STOP)
             if reason is None and deadline is not None and time.monotonic() > deadline:
                 reason = self._request_stop("timeout", ArmMode.STOPPED)
             if reason is not None:
@@ -307,7 +339,8 @@ class SimArm(_SimConnection, Arm):
 
     def heartbeat(self) -> None:
         """Tell the watchdog the host is alive (only matters with ``watchdog_s``)."""
-        self._last_heartbeat = self.clock.now()
+        self._last_heartbeat = time.monotonic()
+        self.heartbeats += 1
 
 
 class SimGripper(_SimConnection, Gripper):

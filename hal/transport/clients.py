@@ -40,6 +40,7 @@ from hal.messages import (
     decode_frame,
     dumps,
 )
+from hal.transport.heartbeat import DEFAULT_HEARTBEAT_PERIOD_S, HeartbeatSender
 from hal.transport.keys import ARM, CAMERA, GRIPPER, KeySpace
 from hal.transport.wire import BYTES, JSON
 
@@ -211,16 +212,52 @@ class _StateSubscriber:
         self.arrived.set()
 
 
-class ZenohArm(_ZenohDevice, Arm):
-    """The arm of a cell over zenoh. ``execute`` blocks until the device replies (motion ended)."""
+_ARM_STOP_OUTCOMES = frozenset({"protective_stop", "emergency_stop", "fault", "watchdog"})
+"""Reply outcomes of a motion the arm cut short by itself (not a requested stop, not a refusal)."""
 
-    def __init__(self, session: zenoh.Session, keys: KeySpace, timeout: float = DEFAULT_TIMEOUT) -> None:
+
+class ZenohArm(_ZenohDevice, Arm):
+    """The arm of a cell over zenoh. ``execute`` blocks until the device replies (motion ended).
+
+    While connected it sends the controller's heartbeat on ``arm/heartbeat`` every
+    ``heartbeat_period_s`` (None: no heartbeat), which the arm's watchdog waits for
+    (:mod:`hal.transport.heartbeat`); ``heartbeat`` is that sender once connected.
+    """
+
+    def __init__(self, session: zenoh.Session, keys: KeySpace, timeout: float = DEFAULT_TIMEOUT, *,
+                 heartbeat_period_s: float | None = DEFAULT_HEARTBEAT_PERIOD_S) -> None:
         super().__init__(session, keys, ARM, timeout)
+        if heartbeat_period_s is not None and not heartbeat_period_s > 0:
+            raise ValueError(f"heartbeat_period_s: expected a positive number of seconds or None, "
+                             f"got {heartbeat_period_s}")
         self._state = _StateSubscriber()
         self._replied: JointState | None = None
+        self.heartbeat_period_s = heartbeat_period_s
+        self.heartbeat: HeartbeatSender | None = None
+        self._executing = 0
+        self._stop_detail: str | None = None
 
     def _declare_subscribers(self) -> None:
         self._subscribers.append(self.session.declare_subscriber(self.keys.arm_state, self._state))
+        if self.heartbeat_period_s is not None:
+            self.heartbeat = HeartbeatSender(self.session, self.keys, self.heartbeat_period_s).start()
+
+    def close(self) -> None:
+        if self.heartbeat is not None:
+            self.heartbeat.close()
+            self.heartbeat = None
+        super().close()
+
+    @property
+    def is_executing(self) -> bool:
+        """An ``execute`` of this client is waiting for its reply."""
+        return self._executing > 0
+
+    @property
+    def last_stop_detail(self) -> str | None:
+        """What the arm said when it cut the last motion short by itself (protective or emergency
+        stop, its watchdog, a fault); None if the last motion completed, was stopped on request or refused."""
+        return self._stop_detail
 
     def read_state(self) -> JointState:
         """The newest ``arm/state`` (waits up to ``timeout`` for the first one after connect).
@@ -245,7 +282,19 @@ class ZenohArm(_ZenohDevice, Arm):
         """
         self._require_connected()
         wait = trajectory.duration + self.timeout if timeout is None else timeout
-        fields = self._call(self.keys.arm_execute, dumps(trajectory.to_json()), wait)
+        self._executing += 1
+        self._stop_detail = None
+        try:
+            sample = self._request(self.keys.arm_execute, dumps(trajectory.to_json()), wait)
+            reply = Reply.from_bytes(sample.payload.to_bytes())
+            if not reply.ok:
+                error = reply.error or f"{self.keys.arm_execute}: refused without a reason"
+                if reply.fields.get("outcome") in _ARM_STOP_OUTCOMES:
+                    self._stop_detail = f"the arm reports: {error.split(';')[0]}"
+                raise CommandRefusedError(error)
+            fields = reply.fields
+        finally:
+            self._executing -= 1
         try:
             state = JointState.from_json(fields["state"])
         except (KeyError, TypeError, MessageError) as exc:

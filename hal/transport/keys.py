@@ -44,6 +44,11 @@ class KeySpace:
         return f"{self.prefix}/arm/stop"
 
     @property
+    def arm_heartbeat(self) -> str:
+        """Subscriber on the arm side: the controller's ``shoepack.heartbeat/1``, fed to the arm's watchdog."""
+        return f"{self.prefix}/arm/heartbeat"
+
+    @property
     def gripper_state(self) -> str:
         return f"{self.prefix}/gripper/state"
 

@@ -32,6 +32,7 @@ from hal.messages import (
 )
 from hal.robot import UR5E_LIMITS, JointLimits
 from hal.trajectory_limits import START_TOLERANCE, validate_trajectory
+from hal.transport.heartbeat import parse_heartbeat
 from hal.transport.keys import ARM, CAMERA, GRIPPER, KeySpace
 from hal.transport.serving import PeriodicThread, Worker, query_worker
 from hal.transport.wire import BYTES, JSON, log, query_payload, refusal, send_reply, stamp_attachment
@@ -109,10 +110,13 @@ def _undeclare(entity: Any) -> None:
 
 
 class ArmServer(_DeviceServer):
-    """``arm/state`` publisher, ``arm/execute`` and ``arm/stop`` queryables, ``alive/arm``.
+    """``arm/state`` publisher, ``arm/execute`` and ``arm/stop`` queryables, ``arm/heartbeat`` subscriber,
+    ``alive/arm``.
 
     ``limits`` (default the UR5e's) are checked at the boundary before the arm is asked; pass
-    None to leave the checks to the arm alone.
+    None to leave the checks to the arm alone. Each valid controller heartbeat is handed to the
+    arm's ``heartbeat()`` (its watchdog, if it has one); a malformed one is counted and dropped, so
+    junk on the key never keeps a watchdog fed.
     """
 
     def __init__(self, session: zenoh.Session, arm: Arm, keys: KeySpace, state_rate_hz: float = 500.0, *,
@@ -127,6 +131,8 @@ class ArmServer(_DeviceServer):
         self._motion_lock = threading.Lock()
         self._motion: threading.Thread | None = None
         self._busy = False  # a motion was accepted and its reply is not yet built
+        self.heartbeats = 0
+        self.bad_heartbeats = 0
 
     def _declare(self) -> None:
         self._publisher = self.session.declare_publisher(
@@ -138,6 +144,22 @@ class ArmServer(_DeviceServer):
         stop_worker: Worker[zenoh.Query | zenoh.Sample] = Worker("arm-stop", self._on_stop)
         self._queryable(self.keys.arm_stop, stop_worker)  # type: ignore[arg-type]
         self._declared.append(self.session.declare_subscriber(self.keys.arm_stop, stop_worker.enqueue))
+        beat_worker: Worker[zenoh.Sample] = Worker("arm-heartbeat", self._on_heartbeat)
+        self._threads.append(beat_worker)
+        self._declared.append(self.session.declare_subscriber(self.keys.arm_heartbeat, beat_worker.enqueue))
+
+    def _on_heartbeat(self, sample: zenoh.Sample) -> None:
+        try:
+            parse_heartbeat(sample.payload.to_bytes())
+        except MessageError as exc:
+            self.bad_heartbeats += 1
+            if self.bad_heartbeats == 1:
+                log.warning("arm/heartbeat: dropped a malformed heartbeat (%s); further ones are counted only", exc)
+            return
+        self.heartbeats += 1
+        beat = getattr(self.arm, "heartbeat", None)
+        if callable(beat):
+            beat()
 
     def _publish_state(self) -> None:
         assert self._publisher is not None
@@ -196,6 +218,9 @@ class ArmServer(_DeviceServer):
                 fields["state"] = after.to_json()
                 if after.mode not in (ArmMode.IDLE, ArmMode.MOVING):
                     fields["outcome"] = after.mode.value
+                motion = getattr(self.arm, "last_motion", None)  # an arm that records why it stopped
+                if getattr(motion, "outcome", None) == "watchdog":
+                    fields["outcome"] = "watchdog"
             except DeviceError:
                 pass
             return refusal(str(exc), **fields)

@@ -92,9 +92,24 @@ def _operate(runtime: CellRuntime, pairs: int, combo: str, seed: int,
     return result[0]
 
 
-def _stop_test(fault: str, expect: State, recover: Callable[[DirectStation, FaultInjector], None]) -> None:
-    station = _station()
+def _count_resets(station: Any) -> list[str]:
+    """Wrap the station's world reset: the combos it was reset to, one per new pair (never on a resume)."""
+    resets: list[str] = []
+    reset = station.control.reset
+
+    def counted(combo: str, seed: int) -> Any:
+        resets.append(combo)
+        return reset(combo, seed)
+
+    station.control.reset = counted
+    return resets
+
+
+def _stop_test(fault: str, expect: State, recover: Callable[[Any, FaultInjector], None],
+               station: Any = None) -> dict[str, Any]:
+    station = station if station is not None else _station()
     injector = FaultInjector(seed=1, schedule=lambda pair: [FaultRequest(fault)] if pair == 0 else []).attach(station)
+    resets = _count_resets(station)
     machine = CellStateMachine()
     runtime = CellRuntime(station, load_tree("sports"), machine, quiet=True, faults=injector, pair_timeout_s=60,
                           auto=False, wait_timeout_s=20.0)
@@ -119,16 +134,26 @@ def _stop_test(fault: str, expect: State, recover: Callable[[DirectStation, Faul
     assert [f.name for f in injector.fired] == [fault] and seen["state"] is expect
     assert seen["fault"] is not None and seen["after_stop"] == 0 and seen["after_wait"] == 0
     assert injector.motions.after(seen["released"]) > 0  # motion again only after the operator's command
-    assert summaries[0]["halt_reason"] and not summaries[0]["success"]  # the stopped pair ends, named
-    assert machine.state is State.COMPLETE and summaries[1]["success"]  # the next pair packs after the command
+    assert machine.state is State.COMPLETE and len(summaries) == 2 and summaries[1]["success"]
+    first = summaries[0]
+    if expect is State.HELD:  # the same pair resumed after the unhold: no world reset, one summary
+        assert resets == ["side+side-io", "side+side-io"]
+        assert [i["state"] for i in first["interruptions"]] == ["Held"]
+        assert first["success"] or first["failure"]
+        assert [s["skill"] for s in first["steps"]].count("resume") == 1
+    else:  # an aborted pair ends (aborted); after clear, reset and start the next pair packs
+        assert first["halt_reason"] and not first["success"]
+    seen["summaries"] = summaries
+    return seen
 
 
-def _reset_arm(station: DirectStation, injector: FaultInjector) -> None:
+def _reset_arm(station: Any, injector: FaultInjector) -> None:
     station.station.arm.reset()
 
 
 def test_a_protective_stop_holds_the_cell_with_no_motion_until_unhold() -> None:
-    _stop_test("protective_stop", State.HELD, _reset_arm)
+    seen = _stop_test("protective_stop", State.HELD, _reset_arm)
+    assert "protective stop after" in seen["fault"].reason  # what the arm said is in the fault
 
 
 def test_an_emergency_stop_aborts_the_cell_with_no_motion_after_it() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from pathlib import Path
@@ -75,10 +76,13 @@ def test_an_operator_starts_holds_and_unholds_the_cell_and_the_pair_resumes(
         runner.join(timeout=30.0)
     assert not runner.is_alive() and result == [0]
     out = capsys.readouterr().out.splitlines()
-    assert len(out) == 1  # one JSON object: the pair that ended (the held attempt resumed, not ended)
+    assert len(out) == 1  # one JSON object: the pair, held and resumed, ended once
+    summary = json.loads(out[0])
+    assert summary["success"] and [i["state"] for i in summary["interruptions"]] == ["Held"]
     with ProductionLog(log_path, create=False) as log:
-        outcomes = [c.outcome for c in log.cycles()]
-    assert outcomes == ["stopped", "success"]  # the held attempt is a cycle ended by the operator
+        (cycle,) = log.cycles()  # one cycle for the pair, not a lost one and a new one
+        skills = [s.skill for s in log.steps(cycle.id)]
+    assert cycle.outcome == "success" and skills.index("hold") < skills.index("resume")
 
 
 class _ProtectiveStopOnSecondSkill:

@@ -173,31 +173,40 @@ def test_emergency_stop_is_not_downgraded_by_a_later_protective_stop() -> None:
 
 
 def test_watchdog_makes_a_protective_stop_without_heartbeats() -> None:
-    arm, world = make_arm(math.inf, watchdog_s=0.05)
+    arm, world = make_arm(1.0, watchdog_s=0.1)  # real time: the watchdog counts wall-clock seconds
     with pytest.raises(CommandRefusedError, match="watchdog"):
-        arm.execute(ramp(HOME_Q, DELTA, 1.0))
+        arm.execute(ramp(HOME_Q, DELTA, 2.0))
     assert arm.mode is ArmMode.PROTECTIVE_STOP
+    assert arm.last_stop_detail is not None and "watchdog" in arm.last_stop_detail
     (t, _), = world.motions
-    assert t[-1] == pytest.approx(0.05, abs=2 * arm.cycle)
+    assert 0.1 - 2 * arm.cycle <= t[-1] < 1.5  # stopped once the silence passed 0.1 s, well before the 2 s end
+    with pytest.raises(CommandRefusedError, match="until reset"):
+        arm.execute(ramp(arm.read_state().q, DELTA, 0.1))
 
 
 def test_watchdog_lets_a_motion_with_heartbeats_finish() -> None:
-    arm, _ = make_arm(1.0, watchdog_s=0.05)
+    arm, _ = make_arm(1.0, watchdog_s=0.25)
     running = threading.Event()
     running.set()
 
     def beat() -> None:
         while running.is_set():
             arm.heartbeat()
-            time.sleep(0.005)
+            time.sleep(0.01)
 
     beater = threading.Thread(target=beat)
     beater.start()
     try:
-        final = arm.execute(ramp(HOME_Q, DELTA, 0.2))
+        final = arm.execute(ramp(HOME_Q, DELTA, 0.4))
     finally:
         running.clear()
         beater.join(2.0)
+    assert final.mode is ArmMode.IDLE and arm.heartbeats > 0 and arm.last_stop_detail is None
+
+
+def test_the_watchdog_counts_real_time_so_a_fast_simulation_does_not_trip_it() -> None:
+    arm, _ = make_arm(math.inf, watchdog_s=0.25)
+    final = arm.execute(ramp(HOME_Q, DELTA, 5.0))  # 5 sim seconds in a few real milliseconds
     assert final.mode is ArmMode.IDLE
 
 
