@@ -24,7 +24,8 @@ from hal.sim import section as sec
 
 def _check_against_skills() -> list[str]:
     """The section's nominal motions must be the ones skills/ commands: same arc, same parameters."""
-    from skills.params import SIDE_TOPPLE, TOP_TOPPLE, ContactPlaceParams, PushParams
+    from skills.params import (SIDE_TOPPLE, SLENDER_ASPECT, SLENDER_SIDE_TOPPLE, TOP_TOPPLE,
+                               ContactPlaceParams, PushParams)
     from skills.toppling import gripper_arc
 
     problems = []
@@ -34,7 +35,10 @@ def _check_against_skills() -> list[str]:
             and np.isclose(arc.phi_end, phi1))
     if not same:
         problems.append("section.gripper_arc differs from skills.toppling.gripper_arc")
-    for ours, theirs in ((sec.SIDE_ROTATION, SIDE_TOPPLE), (sec.TOP_ROTATION, TOP_TOPPLE)):
+    if not np.isclose(sec.SLENDER_ASPECT, SLENDER_ASPECT):
+        problems.append("section SLENDER_ASPECT differs from skills' SLENDER_ASPECT")
+    for ours, theirs in ((sec.SIDE_ROTATION, SIDE_TOPPLE), (sec.SLENDER_SIDE_ROTATION, SLENDER_SIDE_TOPPLE),
+                         (sec.TOP_ROTATION, TOP_TOPPLE)):
         for key in ("contact_inset", "press_depth", "overshoot", "approach_distance", "retreat_height"):
             if not np.isclose(getattr(ours, key), getattr(theirs, key)):
                 problems.append(f"section rotation {key}={getattr(ours, key)} "

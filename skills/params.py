@@ -68,7 +68,17 @@ SIDE_DEFAULTS: dict[str, float] = {"contact_inset": 0.025, "press_depth": 0.005,
 """topple_side calibration against hal.sim's section physics (docs/skills.md)."""
 TOP_DEFAULTS: dict[str, float] = {"contact_inset": 0.015, "press_depth": 0.005, "overshoot": 0.6}
 """topple_top calibration against hal.sim's section physics (docs/skills.md)."""
+SLENDER_SIDE_DEFAULTS: dict[str, float] = {"contact_inset": 0.08, "press_depth": 0.02, "overshoot": 1.2}
+"""topple_side calibration for a slender section (across / up >= SLENDER_ASPECT lying on its side, a high
+heel): the paper's contact, 25 mm from the edge, sits on the rounded lower edge a slender shoe pivots
+about, and the fingertip slides off it (the shoe falls back, as the paper's 1/10); this one puts the
+fingertip 80 mm in on the flat side face, presses 20 mm (the paper's "large moment is required") and
+turns the shoe to theta (1 + 1.2): the shoe reaches its top about 70 % of the time in hal.sim."""
+SLENDER_ASPECT = 1.4
+"""Side-state section across / up from which topple_side uses SLENDER_SIDE_DEFAULTS (theta = atan of it,
+54.5 deg). The paper's types lying on their side: high heel 1.69, leather 1.12, sports 1.08, sandal 0.85."""
 SIDE_TOPPLE = ToppleParams().with_defaults(SIDE_DEFAULTS)
+SLENDER_SIDE_TOPPLE = ToppleParams().with_defaults(SLENDER_SIDE_DEFAULTS)
 TOP_TOPPLE = ToppleParams().with_defaults(TOP_DEFAULTS)
 
 

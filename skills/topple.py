@@ -18,7 +18,14 @@ from perception.types import PerceivedShoe
 from skills.cartesian import CONTACT_TCP_SPEED
 from skills.geometry import UP, face_direction, horizontal_unit, side_state_z, validate_shoe
 from skills.kinematics import tool_yaw, wrap_angle
-from skills.params import SIDE_DEFAULTS, SIDE_TOPPLE, TOP_DEFAULTS, TOP_TOPPLE, ToppleParams
+from skills.params import (
+    SIDE_DEFAULTS,
+    SLENDER_ASPECT,
+    SLENDER_SIDE_DEFAULTS,
+    TOP_DEFAULTS,
+    TOP_TOPPLE,
+    ToppleParams,
+)
 from skills.plan import MotionPlan, PlanBuilder, SkillContext
 from skills.results import planning, precondition
 from skills.toppling import (
@@ -107,22 +114,32 @@ def _angles_or_refuse(skill: str, compute: object, *args: float) -> ToppleAngles
     return angles
 
 
+def side_defaults(across: float, up: float) -> dict[str, float]:
+    """The calibration topple_side fills unset parameters from, for a side-state section ``across`` x ``up``.
+
+    A slender section (across / up >= SLENDER_ASPECT: a high heel, 125 x 74 mm) gets the slender
+    rotation (SLENDER_SIDE_DEFAULTS: onto the flat face, deeper, further); every other the paper's.
+    """
+    return SLENDER_SIDE_DEFAULTS if across >= SLENDER_ASPECT * up else SIDE_DEFAULTS
+
+
 def plan_topple_side(
     ctx: SkillContext,
     shoe: PerceivedShoe,
     direction: NDArray[np.float64] | None = None,
-    params: ToppleParams = SIDE_TOPPLE,
+    params: ToppleParams = ToppleParams(),
 ) -> MotionPlan:
     """Side -> top: tip the shoe about its sole edge so the sole lands on the table.
 
     ``direction`` (world, horizontal) is the way the shoe should tip; None = towards the sole, as
     Algorithm 1's toppleDirection finds it from the topline keypoint. A direction towards the upper
-    is refused (that tips the shoe onto its upper). Raises SkillPlanningError.
+    is refused (that tips the shoe onto its upper). Unset calibration fields of ``params`` come from
+    :func:`side_defaults` (the slender rotation for a high heel). Raises SkillPlanningError.
     """
     validate_shoe(shoe)
-    params = params.with_defaults(SIDE_DEFAULTS)
     if shoe.state is not ShoeState.SIDE:
         raise precondition(f"topple_side needs a side-state shoe, the shoe is {shoe.state}")
+    params = params.with_defaults(side_defaults(shoe.width, shoe.height))
     z_h = side_state_z(shoe)
     d = -z_h
     if direction is not None:
@@ -146,7 +163,8 @@ def plan_topple_side(
         "top state (sole on the table)",
         ShoeState.TOP,
         None,
-        {"theta": angles.theta, "alpha": angles.alpha, "beta": angles.beta, "beta_max": angles.beta_max},
+        {"theta": angles.theta, "alpha": angles.alpha, "beta": angles.beta, "beta_max": angles.beta_max,
+         "contact_inset": inset, "press_depth": press, "overshoot": overshoot},
     )
 
 

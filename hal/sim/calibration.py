@@ -62,7 +62,8 @@ PAPER_CONTACT_SECOND_TOTAL_PERCENT: dict[str, float | str] = {
 
 
 class CalibrationRow(TypedDict):
-    """One line of the table. ``kind``: toppling | contact_first | contact_first_total | contact_second_total;
+    """One line of the table. ``kind``: toppling | toppling_skills (unscored: the rotation skills/ commands
+    where it is not the paper's) | contact_first | contact_first_total | contact_second_total;
     ``cell``: the transition (toppling), the offset in mm (contact_first) or "total"; ``sim`` and
     ``paper`` in percent (``sim`` None where the shoe has no such state, ``paper`` None where the paper
     gives no number); ``scored``: counted in :func:`mean_abs_gap` (totals of cells already scored are
@@ -81,11 +82,14 @@ def _rng(seed: int, key: str) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(key.encode())])
 
 
-def toppling_rate(shoe: str, transition: str, trials: int, seed: int) -> float:
+def toppling_rate(shoe: str, transition: str, trials: int, seed: int,
+                  side: sec.RotationMotion = sec.SIDE_ROTATION) -> float:
     """Fraction of ``trials`` in which the nominal primitive for ``transition`` (bottom2side, side2top,
     top2side) reached the target state, with sampled physical parameters and placement error.
 
-    ``shoe`` is a catalogue name or a path. Raises ValueError for an unknown transition or trials < 1.
+    ``shoe`` is a catalogue name or a path; ``side``: the side -> top rotation (default the paper's;
+    :func:`hal.sim.section.commanded_side_rotation` gives the one skills/ commands for the shoe).
+    Raises ValueError for an unknown transition or trials < 1.
     """
     if transition not in TOPPLES:
         raise ValueError(f"unknown transition {transition!r}; expected one of {sorted(TOPPLES)}")
@@ -93,12 +97,15 @@ def toppling_rate(shoe: str, transition: str, trials: int, seed: int) -> float:
         raise ValueError(f"trials must be >= 1, got {trials}")
     model = load_shoe(shoe)
     src, dst = TOPPLES[transition]
-    rng = _rng(seed, f"toppling/{model.name}/{transition}")
+    key = f"toppling/{model.name}/{transition}"
+    if side != sec.SIDE_ROTATION:
+        key += f"/{side.contact_inset:g},{side.press_depth:g},{side.overshoot:g}"
+    rng = _rng(seed, key)
     ok = 0
     for _ in range(trials):
         params = sec.sample_params(model, rng)
         offset = float(rng.normal(0.0, model.placement_error))
-        ok += sec.topple(model, src, params, direction=1, offset=offset).state is dst
+        ok += sec.topple(model, src, params, direction=1, offset=offset, side=side).state is dst
     return ok / trials
 
 
@@ -142,6 +149,11 @@ def calibration_table(trials: int, seed: int, shoes: tuple[str, ...] = PAPER_SHO
             sim = 100.0 * toppling_rate(model.file, transition, trials, seed)
             rows.append(_row("toppling", name, transition, sim, None if count is None else 10.0 * count,
                              count is not None))
+            commanded = sec.commanded_side_rotation(model)
+            if transition == "side2top" and commanded != sec.SIDE_ROTATION:
+                rate = 100.0 * toppling_rate(model.file, transition, trials, seed, side=commanded)
+                rows.append(_row("toppling_skills", name, transition, rate, None, False,
+                                 "the slender rotation skills/ commands instead of the paper's"))
     for model in models:
         name = model.name
         counts = PAPER_CONTACT_FIRST_OF_10.get(name)
@@ -175,12 +187,13 @@ def format_table(rows: list[CalibrationRow]) -> str:
     lines = [f"{'cell':38s} {'sim %':>6s} {'paper %':>8s} {'gap':>6s}"]
     for r in rows:
         label = {"toppling": f"{r['shoe']} {r['cell']}",
+                 "toppling_skills": f"{r['shoe']} {r['cell']} (skills/)",
                  "contact_first": f"{r['shoe']} contact first {r['cell']} mm",
                  "contact_first_total": f"{r['shoe']} contact first total",
                  "contact_second_total": f"{r['shoe']} contact second total"}[r["kind"]]
         sim = "n/a" if r["sim"] is None else f"{r['sim']:.0f}"
         paper = "n/a" if r["paper"] is None else f"{r['paper']:.0f}"
-        if r["paper"] is None and r["note"] and r["sim"] is not None:
+        if r["paper"] is None and r["note"] and r["sim"] is not None and r["kind"] == "contact_second_total":
             paper = "(fig.)"
         gap = "      "
         if r["scored"] and r["sim"] is not None and r["paper"] is not None:

@@ -527,6 +527,10 @@ class RotationMotion:
 
 SIDE_ROTATION = RotationMotion(contact_inset=0.025, press_depth=0.005, overshoot=0.3)
 """skills.params.SIDE_TOPPLE (side -> top)."""
+SLENDER_SIDE_ROTATION = RotationMotion(contact_inset=0.08, press_depth=0.02, overshoot=1.2)
+"""skills.params.SLENDER_SIDE_TOPPLE: what skills/ commands side -> top for a slender section (high heel)."""
+SLENDER_ASPECT = 1.4
+"""skills.params.SLENDER_ASPECT: side-state across / up from which skills/ uses SLENDER_SIDE_ROTATION."""
 TOP_ROTATION = RotationMotion(contact_inset=0.015, press_depth=0.005, overshoot=0.6)
 """skills.params.TOP_TOPPLE (top -> side)."""
 APPROACH_SPEED = 0.25
@@ -535,6 +539,13 @@ RIM_GAP = 0.004
 """skills.params.ContactPlaceParams.rim_gap: the held shoe's lowest point above the rim at release."""
 RELEASE_GAP = 0.01
 """skills.params.PickPlaceParams.release_gap: a placed shoe's lowest point above the box floor at release."""
+
+
+def commanded_side_rotation(shoe: ShoeModel) -> RotationMotion:
+    """The side -> top rotation skills/ commands for ``shoe`` (skills.topple.side_defaults): lying on its
+    side the section is ``height`` across and ``width`` up; a slender one gets SLENDER_SIDE_ROTATION.
+    The paper's experiments (hal.sim.calibration) use SIDE_ROTATION, the paper's primitive, for all."""
+    return SLENDER_SIDE_ROTATION if shoe.height >= SLENDER_ASPECT * shoe.width else SIDE_ROTATION
 
 
 def _hull_at(shoe: ShoeModel, pose: SectionPose) -> NDArray[np.float64]:

@@ -7,11 +7,11 @@ inside the box) and, on every seed where no step had to be retried, the toppling
 paper's (with the contact method, and with ``--no-contact``). High heels and leather shoes have no
 stable bottom state, so their bottom combinations do not exist.
 
-One cell is limited by the physics, as on the paper's hardware (2/10 there): high heels in
-side+side-same. Toppling a high heel from its side needs a moment the section model's shoe never
-gets from the rotation action, so it falls back onto the same side (docs/simulator.md). For that
-cell the test pins what the tree must then do: retry within its limits, give up with a reason that
-names the step, send the arm home and put nothing in the box.
+High heels in side+side-same need one shoe toppled from its side, the transition the paper's
+primitive fails 9 times in 10 (the fingertip slides off the rounded edge and the shoe falls back;
+docs/simulator.md). skills/ commands the slender rotation for such a section (onto the flat face,
+deeper, further; docs/skills.md), which the physics tips to the top about 4 times in 5; the closed
+loop retries the fall-backs, so this cell packs like the others.
 """
 
 from __future__ import annotations
@@ -35,9 +35,6 @@ PAPER_TOPPLES = {
             "bottom+bottom": 2},
 }
 """Toppling counts to placeable per combination (paper; docs/trees.md), with and without the contact method."""
-
-PHYSICS_LIMITED = {("high_heel", "side+side-same")}
-"""Cells where the calibrated simulator makes the pair's only reorientation fail (see the module docstring)."""
 
 CASES = [(shoe, combo, contact) for shoe in SHOES for combo in combos_for(shoe) for contact in (True, False)]
 
@@ -72,22 +69,12 @@ def test_pair_packs_with_the_papers_toppling_count(stations: dict[str, DirectSta
         summary = pack_pair(station, spec, combo, seed)
         assert summary["combo"] == combo and summary["shoe"] == shoe
         checks = summary["final"]["checks"]
-        if (shoe, combo) in PHYSICS_LIMITED and not summary["success"]:
-            _assert_gave_up_safely(summary, spec.params.max_retries_per_pair)
-            continue
         if not (summary["success"] and checks["packed"]):
             problems.append("not packed: " + _describe(summary))
         elif summary["retries"] == 0 and summary["toppling_count"] != PAPER_TOPPLES[contact][combo]:
             problems.append(f"toppling count {summary['toppling_count']} != paper's {PAPER_TOPPLES[contact][combo]} "
                             "without retries: " + _describe(summary))
     assert not problems, "\n".join(problems)
-
-
-def _assert_gave_up_safely(summary: dict[str, Any], max_retries: int) -> None:
-    assert "topple_side" in str(summary["failure"]) and "retries" in str(summary["failure"]), _describe(summary)
-    assert 0 < summary["retries"] <= max_retries
-    assert summary["steps"][-1]["skill"] == "go_home" and summary["steps"][-1]["result"] == "success"
-    assert not any(shoe["in_box"] for shoe in summary["final"]["shoes"])
 
 
 @pytest.mark.parametrize("combo", ["top+bottom", "side+side-same"])

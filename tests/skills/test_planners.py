@@ -211,3 +211,25 @@ def test_topple_params_left_unset_take_the_calibrated_defaults() -> None:
     b = plan_topple_top(ctx, shoe, VisibleSide.INSIDE, TOP_TOPPLE)
     assert np.allclose(a.motions[-2].segment.q, b.motions[-2].segment.q)
     assert SIDE_TOPPLE.overshoot != TOP_TOPPLE.overshoot
+
+
+def test_topple_side_turns_a_slender_section_further_onto_its_flat_face() -> None:
+    """A shoe lying on its side 125 mm across and 74 mm up (a high heel) gets the slender rotation:
+    contact further in, pressed deeper, turned further; a squat one (sports, 108 x 100) the paper's."""
+    from skills.params import SIDE_DEFAULTS, SLENDER_SIDE_DEFAULTS, ToppleParams
+
+    ctx, (shoe,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
+    slender = replace(shoe, width=0.125, height=0.074)
+    paper, ours = plan_topple_side(ctx, shoe), plan_topple_side(ctx, slender)
+    for plan, expected in ((paper, SIDE_DEFAULTS), (ours, SLENDER_SIDE_DEFAULTS)):
+        assert {k: plan.notes[k] for k in expected} == pytest.approx(expected)
+    assert ours.notes["theta"] > math.radians(54.5) > paper.notes["theta"]
+
+    def turned(plan: MotionPlan) -> float:
+        arc = _step(plan, "rotate the gripper about its base")
+        a, b = _tcp(arc.segment.q[0])[:3, 2], _tcp(arc.segment.q[-1])[:3, 2]
+        return math.acos(float(np.clip(a @ b, -1.0, 1.0)))
+
+    assert turned(ours) > turned(paper) + math.radians(20)
+    explicit = plan_topple_side(ctx, slender, params=ToppleParams(overshoot=0.3))
+    assert explicit.notes["overshoot"] == pytest.approx(0.3)  # a caller's value wins over the defaults

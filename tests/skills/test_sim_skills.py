@@ -69,10 +69,12 @@ def test_topple_top_gives_the_side_asked_for(shoe_type: str, at_least: int) -> N
     assert n >= at_least, f"{shoe_type} top -> side {n}/{len(SEEDS)}"
 
 
-@pytest.mark.parametrize("shoe_type", ["sports", "leather", "sandal"])
-def test_topple_side_gives_the_top_state(shoe_type: str) -> None:
+@pytest.mark.parametrize(("shoe_type", "at_least"),
+                         [("sports", 4), ("leather", 4), ("sandal", 4), ("high_heel", 3)])
+def test_topple_side_gives_the_top_state(shoe_type: str, at_least: int) -> None:
+    """High heel: the slender rotation skills/ commands for it (the paper's primitive tips it 1 in 10)."""
     n = _rate(shoe_type, "side+side-io", lambda want: plan_topple_side, ShoeState.TOP, check_side=False)
-    assert n >= 4, f"{shoe_type} side -> top {n}/{len(SEEDS)}"
+    assert n >= at_least, f"{shoe_type} side -> top {n}/{len(SEEDS)}"
 
 
 @pytest.mark.parametrize(("shoe_type", "at_least"), [("sports", 5), ("sandal", 4)])

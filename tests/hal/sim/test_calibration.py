@@ -50,6 +50,23 @@ def test_table_rows_and_gap() -> None:
     expected = sum(abs(r["sim"] - r["paper"]) for r in scored) / len(scored)  # type: ignore[operator]
     assert cal.mean_abs_gap(rows) == pytest.approx(expected)
     assert "high_heel side2top" in cal.format_table(rows)
+    ours = [r for r in rows if r["kind"] == "toppling_skills"]
+    assert [(r["cell"], r["paper"], r["scored"]) for r in ours] == [("side2top", None, False)]
+    assert "high_heel side2top (skills/)" in cal.format_table(rows)
+
+
+def test_the_slender_rotation_skills_command_tips_a_high_heel_where_the_papers_falls_back() -> None:
+    """The same physics, two commanded motions: the paper's primitive from the side mostly lets the
+    high heel fall back (paper 1/10); the slender rotation (onto the flat face, deeper, further) tips it."""
+    from hal.sim import section as sec
+    from hal.sim.catalogue import load_shoe
+
+    assert sec.commanded_side_rotation(load_shoe("high_heel")) == sec.SLENDER_SIDE_ROTATION
+    for other in ("sports", "leather", "sandal"):
+        assert sec.commanded_side_rotation(load_shoe(other)) == sec.SIDE_ROTATION
+    paper = cal.toppling_rate("high_heel", "side2top", 12, seed=0)
+    ours = cal.toppling_rate("high_heel", "side2top", 12, seed=0, side=sec.SLENDER_SIDE_ROTATION)
+    assert paper <= 0.3 and ours >= 0.5, (paper, ours)
 
 
 def test_paper_findings_hold_in_the_simulator() -> None:
