@@ -1,4 +1,6 @@
 # Packing tree and parameters for the paper's high heel shoes. Format: docs/trees.md.
+# side+side-same: topple_side commands the slender rotation for this section by itself
+# (skills.topple.side_defaults, docs/skills.md); the tree file has no topple parameters.
 version: 1
 shoe_type: high_heel
 description: pack a pair of high heel shoes
