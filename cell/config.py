@@ -56,6 +56,10 @@ class StationConfig:
     weights: Path | None = None
     noise_m: float = 0.0
     timeouts: Timeouts = field(default_factory=Timeouts)
+    faults: tuple[str, ...] = ()
+    """``[faults] inject``: NAME[@STEP] faults fired into the simulated station in every pair (cell/faults.py)."""
+    fault_seed: int | None = None
+    """``[faults] seed``: seeds the faults (None: ``cell run --seed``)."""
 
     @property
     def keys(self) -> KeySpace:
@@ -132,6 +136,14 @@ def _mode(v: Any, base: Path) -> str:
     return str(v)
 
 
+def _faults(v: Any, base: Path) -> tuple[str, ...]:
+    from cell.faults import parse_fault  # the catalogue lives with the injector
+
+    if not isinstance(v, list) or not all(isinstance(f, str) for f in v):
+        raise ValueError(f"expected a list of fault strings NAME or NAME@STEP, got {v!r}")
+    return tuple(str(parse_fault(f)) for f in v)
+
+
 def _vector(n: int) -> Check:
     def check(v: Any, base: Path) -> tuple[float, ...]:
         if not isinstance(v, list) or len(v) != n:
@@ -157,6 +169,7 @@ _SCHEMA: dict[str, dict[str, Check]] = {
     "perception": {"mode": _mode, "weights": _file, "noise_m": _number(0.0, 0.05)},
     "timeouts": {"device_wait_s": _number(0.1, 600.0), "command_s": _number(0.1, 600.0),
                  "capture_s": _number(0.1, 600.0), "pair_s": _number(1.0, 86_400.0)},
+    "faults": {"inject": _faults, "seed": _integer(0, 2**63 - 1)},
 }
 
 
@@ -207,6 +220,10 @@ def _build(path: Path, v: dict[tuple[str, str], Any]) -> StationConfig:
     if mode == "oracle" and not simulated:
         raise ValueError(f"{path}: perception.mode: 'oracle' reads the simulator's ground truth (sim/world) "
                          "and needs station.simulated = true")
+    faults = v.get(("faults", "inject"), ())
+    if faults and not simulated:
+        raise ValueError(f"{path}: faults.inject: faults act on the simulator; they need station.simulated = true "
+                         "(a real station cannot be perturbed from the controller)")
     pose = default_camera_pose()
     if ("camera", "rotation") in v:
         rotation = np.array(v[("camera", "rotation")])
@@ -223,4 +240,5 @@ def _build(path: Path, v: dict[tuple[str, str], Any]) -> StationConfig:
         connect=v.get(("zenoh", "connect"), defaults.connect), zenoh_config=v.get(("zenoh", "config")),
         lease_ms=v.get(("zenoh", "lease_ms"), defaults.lease_ms),
         world_T_camera=tuple(tuple(float(x) for x in r) for r in pose), perception=mode,
-        weights=v.get(("perception", "weights")), noise_m=v.get(("perception", "noise_m"), 0.0), timeouts=timeouts)
+        weights=v.get(("perception", "weights")), noise_m=v.get(("perception", "noise_m"), 0.0), timeouts=timeouts,
+        faults=faults, fault_seed=v.get(("faults", "seed")))

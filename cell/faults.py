@@ -1,18 +1,21 @@
-"""Named, seeded fault injection into the simulated station (``cell run --fault NAME[@STEP]``).
+"""Named, seeded fault injection into the simulated station (``cell run --fault NAME[@STEP]``, ``[faults]``).
 
 Every fault acts on the simulated devices or world, never on a skill's result: the world gets a
 physical perturbation (:meth:`hal.sim.world.CellWorld.inject`), the arm a protective or emergency
 stop half-way through a trajectory, the gripper fails to close, the camera drops or spoils a frame,
-the device servers stop serving (liveliness goes), or a flood of malformed messages hits the command
-keys. What the tree and the cell make of it is then decided by the physics and the safety guards.
+device servers stop serving (liveliness goes), the controller's heartbeat falls silent mid-motion,
+or a flood of malformed messages hits the command keys. What the tree and the cell make of it is
+then decided by the physics, the arm's watchdog and the safety guards.
 
 ``@STEP`` is the N-th skill started in the pair (1-based); without it the fault fires at the first
 skill it applies to (slip: a transfer, topple_overshoot: a topple, contact_wrong: a contact place).
 Each requested fault fires at most once per pair, in every pair of the run.
 
-:class:`FaultInjector` wires itself into a station (``attach``); the runtime calls
-``begin_pair(index, resume)``. ``MotionLog`` (``injector.motions``) records every arm execute
-request the simulated arm received, so tests can assert that no motion followed a stop.
+:class:`FaultInjector` is the controller's side: it wraps the station's skills to see each skill
+start and decides what fires when; the acting out is done by a :class:`cell.fault_actuator.FaultActuator`
+where the simulator runs (this process for the in-process and embedded stations, ``cell devices
+--sim`` reached over ``sim/fault`` for a station of a ``station.toml``). ``injector.motions`` (local
+simulator only) records every arm execute request, so tests can assert that no motion followed a stop.
 """
 
 from __future__ import annotations
@@ -20,15 +23,18 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from behaviours import decisions
+from cell.fault_actuator import LINK_DROP_S, FaultActuator, MotionLog, RemoteFaults
 from hal.interfaces import DeviceError
-from hal.messages import ArmMode, GripperCommand, GripperState, RgbdFrame
 from perception.types import Perception
+
+__all__ = ["CATALOGUE", "LINK_DROP_S", "CameraCheckedOracle", "FaultInjector", "FaultRequest", "MotionLog",
+           "parse_fault", "parse_faults"]
 
 TRANSFER_SKILLS = frozenset({decisions.PLACE_FIRST, decisions.PLACE_SECOND, decisions.CONTACT_PLACE,
                              "pick_and_place_first", "pick_and_place_second"})
@@ -59,14 +65,18 @@ CATALOGUE: dict[str, FaultKind] = {f.name: f for f in (
     FaultKind("gripper_no_close", "the gripper does not close on the next close command: nothing is held"),
     FaultKind("device_killed", "the simulated devices stop serving mid-trajectory (liveliness goes, the arm "
                                "stops); they come back only by FaultInjector.revive()"),
+    FaultKind("camera_killed", "the camera stops serving once the skill has ended, while nothing moves (its "
+                               "liveliness goes); it comes back only by FaultInjector.revive()"),
     FaultKind("link_drop", "the link to the devices drops mid-trajectory for LINK_DROP_S seconds, then returns"),
+    FaultKind("heartbeat_stall", "the controller's heartbeat stops half-way through a trajectory (the "
+                                 "controller stalls); the arm's watchdog must stop the arm", needs_zenoh=True),
     FaultKind("malformed_flood", "malformed messages flood arm/execute and gripper/command during a skill",
               needs_zenoh=True),
 )}
 
-LINK_DROP_S = 2.0
 FLOOD_MESSAGES = 200
-_HOLES_FRACTION = 0.9
+AFTER_SKILL = frozenset({"camera_killed"})
+"""Faults acted out when the skill they fired at has ended (nothing moves then)."""
 
 
 @dataclass(frozen=True)
@@ -100,17 +110,6 @@ def parse_faults(texts: Iterable[str]) -> tuple[FaultRequest, ...]:
     return tuple(parse_fault(t) for t in texts)
 
 
-@dataclass
-class MotionLog:
-    """Every execute request the simulated arm received: (wall monotonic time, sim time, duration)."""
-
-    requests: list[tuple[float, float, float]] = field(default_factory=list)
-
-    def after(self, t_monotonic: float) -> int:
-        """How many execute requests came after ``t_monotonic`` (time.monotonic())."""
-        return sum(1 for t, _, _ in self.requests if t > t_monotonic)
-
-
 @dataclass(frozen=True)
 class Fired:
     """A fault that fired: pair index, name, the skill and its 1-based step, wall time (monotonic)."""
@@ -120,20 +119,6 @@ class Fired:
     skill: str
     step: int
     time: float
-
-
-class _SimParts:
-    """The simulated world and devices behind a DirectStation or an embedded ZenohStation."""
-
-    def __init__(self, station: Any) -> None:
-        host = getattr(station, "host", None)
-        if host is not None:  # embedded ZenohStation: SimulatedCell served in this process
-            self.world, self.sim, self.host = host.world, host.station, host
-        elif hasattr(station, "station") and hasattr(station, "world"):  # DirectStation
-            self.world, self.sim, self.host = station.world, station.station, None
-        else:
-            raise ValueError("fault injection needs a simulated station in this process (DirectStation or "
-                             "ZenohStation.embedded); a remote or real station cannot be perturbed from here")
 
 
 class FaultInjector:
@@ -148,78 +133,49 @@ class FaultInjector:
                  schedule: Callable[[int], Sequence[FaultRequest]] | None = None) -> None:
         self.requests = tuple(requests)
         self.schedule = schedule
-        self.rng = np.random.default_rng(seed)
-        self.motions = MotionLog()
+        self.seed = seed
         self.fired: list[Fired] = []
-        self.stops: list[tuple[str, float]] = []  # (name, monotonic time) of every stop/kill fired
-        self.delivered: list[str] = []  # camera and gripper faults the device actually acted out
+        self.actuator: Any = None
         self._pair = -1
         self._pending: list[FaultRequest] = []
         self._step = 0
         self._skill = ""
-        self._mid_motion: str | None = None
-        self._camera: str | None = None
-        self._gripper_no_close = False
         self._station: Any = None
-        self._parts: _SimParts | None = None
-        self._killed = False
-        self._lock = threading.Lock()
+        self._after_skill: list[str] = []
 
     # ------------------------------------------------------------------------------ wiring
 
     def attach(self, station: Any) -> FaultInjector:
-        """Wrap the station's skills (to count steps) and its simulated arm, gripper and camera."""
-        parts = _SimParts(station)
+        """Wrap the station's skills (to count steps) and reach its simulator (ValueError if it cannot take them)."""
+        actuator = _actuator(station, self.seed)
+        zenoh_station = hasattr(station, "session")
         for request in self.requests:
-            if CATALOGUE[request.name].needs_zenoh and parts.host is None:
+            if CATALOGUE[request.name].needs_zenoh and not zenoh_station:
                 raise ValueError(f"fault {request.name!r} needs the zenoh station (not --in-process)")
-        self._station, self._parts = station, parts
+            if request.name == "malformed_flood":
+                if getattr(station.config, "zenoh_config", None) is not None:
+                    raise ValueError("fault 'malformed_flood' floods from a loopback session; this station is "
+                                     "reached through an explicit zenoh config file")
+                continue
+            why = actuator.applies(request.name)
+            if why is not None:
+                raise ValueError(why)
+        self._station, self.actuator = station, actuator
         station.skills = _CountingSkills(station.skills, self)
-        arm, gripper, camera = parts.sim.arm, parts.sim.gripper, parts.sim.camera
-        execute, command, read = arm.execute, gripper.command, camera.read
-        clock = arm.clock
-
-        def recorded_execute(trajectory: Any, timeout: float | None = None) -> Any:
-            self.motions.requests.append((time.monotonic(), clock.now(), float(trajectory.duration)))
-            with self._lock:
-                stop, self._mid_motion = self._mid_motion, None
-            if stop is not None:
-                arm.clock = _TriggerClock(clock, clock.now() + 0.5 * float(trajectory.duration),
-                                          lambda: self._fire_mid_motion(stop))
-            try:
-                return execute(trajectory, timeout)
-            finally:
-                arm.clock = clock
-
-        def faulty_command(cmd: GripperCommand, timeout: float | None = None) -> GripperState:
-            with self._lock:
-                fail, self._gripper_no_close = self._gripper_no_close and cmd.close, \
-                    self._gripper_no_close and not cmd.close
-            if fail:  # the fingers never inflate: nothing is grasped, the world is not asked
-                clock.sleep(gripper.settle_s)
-                self.delivered.append("gripper_no_close")
-                return GripperState(closed=False, holding=False, stamp=clock.now())
-            return command(cmd, timeout)
-
-        def faulty_read(timeout: float | None = None) -> RgbdFrame:
-            with self._lock:
-                fault, self._camera = self._camera, None
-            if fault is not None:
-                self.delivered.append(fault)
-            if fault == "camera_lost":
-                raise DeviceError(f"capture timed out after {timeout} s: no frame delivered (camera_lost)")
-            frame = read(timeout)
-            if fault == "camera_black":
-                return RgbdFrame(np.zeros_like(frame.color), np.zeros_like(frame.depth), frame.intrinsics,
-                                 frame.stamp, frame.seq)
-            if fault == "depth_holes":
-                depth = np.array(frame.depth)
-                depth[self.rng.random(depth.shape) < _HOLES_FRACTION] = 0
-                return RgbdFrame(frame.color, depth, frame.intrinsics, frame.stamp, frame.seq)
-            return frame
-
-        arm.execute, gripper.command, camera.read = recorded_execute, faulty_command, faulty_read
         return self
+
+    @property
+    def motions(self) -> MotionLog:
+        """Execute requests the simulated arm received (empty for a remote simulator)."""
+        return getattr(self.actuator, "motions", _NO_MOTIONS)
+
+    @property
+    def stops(self) -> list[tuple[str, float]]:
+        return list(getattr(self.actuator, "stops", []))
+
+    @property
+    def delivered(self) -> list[str]:
+        return list(getattr(self.actuator, "delivered", []))
 
     def begin_pair(self, index: int, resume: bool = False) -> None:
         """A pair starts (or resumes after a hold: its step count and pending faults carry on)."""
@@ -243,69 +199,31 @@ class FaultInjector:
                 self._fire(request.name)
 
     def _fire(self, name: str) -> None:
-        assert self._parts is not None
         self.fired.append(Fired(self._pair, name, self._skill, self._step, time.monotonic()))
-        if name in ("slip", "topple_overshoot", "contact_wrong"):
-            self._parts.world.inject(name)
-        elif name in ("camera_lost", "camera_black", "depth_holes"):
-            with self._lock:
-                self._camera = name
-        elif name == "gripper_no_close":
-            with self._lock:
-                self._gripper_no_close = True
-        elif name in ("protective_stop", "estop", "device_killed", "link_drop"):
-            with self._lock:
-                self._mid_motion = name
+        if name in AFTER_SKILL:
+            self._after_skill.append(name)
         elif name == "malformed_flood":
             threading.Thread(target=self._flood, name="malformed-flood", daemon=True).start()
-
-    def _fire_mid_motion(self, name: str) -> None:
-        """From the arm's control loop, half-way through a trajectory."""
-        assert self._parts is not None
-        arm = self._parts.sim.arm
-        self.stops.append((name, time.monotonic()))
-        if name == "protective_stop":
-            _from_thread(arm.protective_stop, lambda: arm.mode is ArmMode.PROTECTIVE_STOP)
-        elif name == "estop":
-            _from_thread(arm.emergency_stop, lambda: arm.mode is ArmMode.EMERGENCY_STOP)
         else:
-            self.kill()
-            if name == "link_drop":
-                timer = threading.Timer(LINK_DROP_S, self.revive)
-                timer.daemon = True
-                timer.start()
+            self.actuator.fire(name)
+
+    def on_skill_end(self) -> None:
+        """Called once as each skill's execution ends: fire what waits for the end (camera_killed)."""
+        due, self._after_skill = self._after_skill, []
+        for name in due:
+            self.actuator.fire(name)
 
     def kill(self) -> None:
-        """The devices stop serving: servers undeclared (zenoh) or devices disconnected (direct); the arm stops."""
-        assert self._parts is not None
-        with self._lock:
-            if self._killed:
-                return
-            self._killed = True
-        station, sim = self._station, self._parts.sim
-        if self._parts.host is not None:
-            servers, station._host_servers = station._host_servers, None
-            if servers is not None:
-                threading.Thread(target=servers.close, name="kill-servers", daemon=True).start()
-            _from_thread(sim.arm.stop, lambda: not sim.arm.is_moving)
-        else:
-            _from_thread(lambda: [d.close() for d in (sim.arm, sim.gripper, sim.camera)],
-                         lambda: not sim.arm.is_connected)
+        """The devices stop serving now (as ``device_killed`` does mid-motion)."""
+        self.actuator.kill()
 
     def revive(self) -> None:
-        """The devices are back (serving again / connected); the cell still waits for an unhold."""
-        assert self._parts is not None
-        with self._lock:
-            if not self._killed:
-                return
-            self._killed = False
-        station, sim = self._station, self._parts.sim
-        if self._parts.host is not None:
-            station._host_servers = self._parts.host.serve(station._host_session, station.config.keys)
-        else:
-            for device in (sim.arm, sim.gripper, sim.camera):
-                if not device.is_connected:
-                    device.connect()
+        """The devices are back (serving again / connected); the cell still waits for the operator."""
+        self.actuator.revive()
+
+    def reset_arm(self) -> None:
+        """The operator's reset at the arm after a protective or emergency stop."""
+        self.actuator.reset_arm()
 
     def _flood(self) -> None:
         """Malformed payloads on arm/execute and gripper/command from a second session (a rogue peer)."""
@@ -326,29 +244,32 @@ class FaultInjector:
             session.close()
 
 
-def _from_thread(action: Callable[[], Any], done: Callable[[], bool], timeout: float = 2.0) -> None:
-    """Run ``action`` on its own thread (it may wait for the control loop that calls us) until ``done``."""
-    threading.Thread(target=action, name="fault-action", daemon=True).start()
-    deadline = time.monotonic() + timeout
-    while not done() and time.monotonic() < deadline:
-        time.sleep(0.0005)
+_NO_MOTIONS = MotionLog()
 
 
-class _TriggerClock:
-    """The arm's clock during one trajectory: calls ``fire`` once when the loop passes ``at`` (sim s)."""
-
-    def __init__(self, clock: Any, at: float, fire: Callable[[], None]) -> None:
-        self._clock, self._at, self._fire = clock, at, fire
-        self._fired = False
-
-    def sleep_until(self, t: float) -> None:
-        if not self._fired and t >= self._at:
-            self._fired = True
-            self._fire()
-        self._clock.sleep_until(t)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._clock, name)
+def _actuator(station: Any, seed: int) -> Any:
+    """Where the faults are acted out: the simulator in this process, or a remote one over sim/fault."""
+    host = getattr(station, "host", None)
+    if host is not None:  # embedded ZenohStation: SimulatedCell served in this process
+        serving = station._host_servers
+        heartbeat = getattr(station.arm, "heartbeat", None)
+        return FaultActuator(host.world, host.station, serving, seed=seed, heartbeat=heartbeat).attach()
+    if hasattr(station, "station") and hasattr(station, "world"):  # DirectStation
+        return FaultActuator(station.world, station.station, None, seed=seed).attach()
+    config = getattr(station, "config", None)
+    if config is not None and config.simulated and hasattr(station, "session"):
+        remote = RemoteFaults(station.session, config.keys, config.timeouts.command_s)
+        remote.connect()
+        try:
+            remote.status()
+        except DeviceError as exc:
+            remote.close()
+            raise ValueError(f"the simulated station does not take faults over sim/fault ({exc}); start it with "
+                             "a `cell devices --sim` that serves sim/fault") from exc
+        station._clients.append(remote)
+        return remote
+    raise ValueError("fault injection needs a simulated station (DirectStation, the embedded station, or a "
+                     "station.toml with station.simulated = true); a real station cannot be perturbed")
 
 
 class _CountingSkills:
@@ -359,10 +280,27 @@ class _CountingSkills:
 
     def start(self, plan: Any) -> Any:
         self._injector.on_skill_start(str(plan.skill))
-        return self._skills.start(plan)
+        return _WatchedExecution(self._skills.start(plan), self._injector.on_skill_end)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._skills, name)
+
+
+class _WatchedExecution:
+    """A running skill that tells ``on_end`` once, the first time its poll returns a result."""
+
+    def __init__(self, execution: Any, on_end: Callable[[], None]) -> None:
+        self._execution, self._on_end, self._ended = execution, on_end, False
+
+    def poll(self) -> Any:
+        result = self._execution.poll()
+        if result is not None and not self._ended:
+            self._ended = True
+            self._on_end()
+        return result
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._execution, name)
 
 
 class CameraCheckedOracle:

@@ -339,7 +339,7 @@ def _merged(cycle: _Cycle, ended_by: str | None) -> dict[str, Any]:
     if ended_by is not None:  # held or suspended, and never resumed
         last["success"] = False
         last["interrupted"] = ended_by
-        last["failure"] = f"{last.get('failure') or 'interrupted'}; {ended_by}"
+        last["failure"] = last.get("failure") or f"interrupted: {ended_by}"
     return last
 
 

@@ -27,11 +27,13 @@ from behaviours.guards import DeviceHealth
 from behaviours.perceive import CameraPerception, PerceptionSource
 from behaviours.world_model import PackParams
 from cell.config import StationConfig
+from cell.fault_actuator import DeviceServing
 from cell.sim_control import SimulatedCell, SimWorldClient, possible_combos
 from hal.robot import HOME_Q, RobotDescription, default_robot
 from hal.scene import SceneSnapshot
 from hal.sim.catalogue.loader import load_box, load_shoe
-from hal.sim.station import SimStation, StationServers
+from hal.sim.devices import DEFAULT_WATCHDOG_S
+from hal.sim.station import SimStation
 from hal.sim.world import CellWorld
 from hal.transport.clients import ZenohArm, ZenohCamera, ZenohGripper
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
@@ -243,7 +245,7 @@ class ZenohStation:
     description: str = ""
     host: SimulatedCell | None = None
     _host_session: Any = None
-    _host_servers: StationServers | None = None
+    _host_servers: DeviceServing | None = None
     _clients: list[Any] = field(default_factory=list)
 
     @classmethod
@@ -293,14 +295,19 @@ class ZenohStation:
     @classmethod
     def embedded(cls, shoe: str, box: str, seed: int = 0, perception: str = "oracle", time_scale: float = math.inf,
                  noise_m: float = 0.0, cell_id: str = "cell0", weights: Path | None = None,
-                 state_rate_hz: float = 500.0) -> ZenohStation:
-        """``cell run``'s default: a simulated cell served on a loopback peer here, reached over zenoh."""
+                 state_rate_hz: float = 500.0, watchdog_s: float | None = DEFAULT_WATCHDOG_S) -> ZenohStation:
+        """``cell run``'s default: a simulated cell served on a loopback peer here, reached over zenoh.
+
+        The simulated arm's watchdog (``watchdog_s`` real seconds, None: off) waits for the heartbeat
+        the controller's arm client sends over zenoh, as it does in ``cell devices --sim``.
+        """
         host = SimulatedCell(shoe, box, seed=seed, time_scale=time_scale, state_rate_hz=state_rate_hz)
+        host.station.arm.watchdog_s = watchdog_s
         keys = KeySpace(cell_id)
         try:
             host_session, endpoint = _listen_on_free_port()
             try:
-                servers = host.serve(host_session, keys)
+                servers = DeviceServing(host_session, keys, host.station, host.serve(host_session, keys))
                 config = StationConfig(cell_id=cell_id, simulated=True, connect=(endpoint,), perception=perception,
                                        noise_m=noise_m, weights=weights, table_z=host.world.table_z)
                 station = cls.connect(config, seed=seed, robot=host.station.robot)

@@ -16,8 +16,10 @@ import sys
 import threading
 from collections.abc import Callable
 from types import FrameType
+from typing import Any
 
 from cell.commands.arguments import loopback_endpoint
+from cell.fault_actuator import DeviceServing, FaultActuator, FaultServer
 from cell.sim_control import SimulatedCell, possible_combos
 from hal.sim.devices import DEFAULT_WATCHDOG_S
 from hal.sim.hooks import EmptyWorld, WorldHooks
@@ -135,7 +137,12 @@ def run(args: argparse.Namespace, hooks_factory: HooksFactory | None = None) -> 
             print(f"cell devices: {exc}", file=sys.stderr)
             return 1
         try:
-            servers = host.serve(session, keys)
+            servers: Any = host.serve(session, keys)
+            fault_server = None
+            if isinstance(host, SimulatedCell):  # faults a controller fires over sim/fault (cell/fault_actuator.py)
+                servers = DeviceServing(session, keys, host.station, servers)
+                actuator = FaultActuator(host.world, host.station, servers, seed=args.seed).attach()
+                fault_server = FaultServer(session, actuator, keys).start()
             try:
                 what = "arm, gripper, camera" + (", sim" if isinstance(host, SimulatedCell) else "")
                 watchdog = "off" if args.watchdog_s is None else f"{args.watchdog_s} s"
@@ -144,6 +151,8 @@ def run(args: argparse.Namespace, hooks_factory: HooksFactory | None = None) -> 
                 while not stop.wait(0.5):
                     pass
             finally:
+                if fault_server is not None:
+                    fault_server.close()
                 servers.close()
         finally:
             host.close()

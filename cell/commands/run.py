@@ -70,10 +70,11 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     p.add_argument("--log", default=None, metavar="PATH",
                    help="production log (SQLite) to record every pair in (default: none; see cell log)")
     p.add_argument("--fault", action="append", default=[], metavar="NAME[@STEP]",
-                   help="simulated station: inject a fault in every pair, at the STEP-th skill (default the first "
-                        "it applies to); repeatable. Names: slip, topple_overshoot, contact_wrong, camera_lost, "
+                   help="simulated station (embedded, --in-process, or a --config with station.simulated = true, "
+                        "added to its [faults]): inject a fault in every pair, at the STEP-th skill (default the "
+                        "first it applies to); repeatable. Names: slip, topple_overshoot, contact_wrong, camera_lost, "
                         "camera_black, depth_holes, protective_stop, estop, gripper_no_close, device_killed, "
-                        "link_drop, malformed_flood (docs/operations.md)")
+                        "camera_killed, link_drop, heartbeat_stall, malformed_flood (docs/operations.md)")
     p.add_argument("--in-process", action="store_true",
                    help="tests/benchmarks only: call the simulated devices directly instead of over zenoh")
     p.set_defaults(func=run)
@@ -99,8 +100,6 @@ def run(args: argparse.Namespace) -> int:
         from cell.faults import parse_faults
 
         faults = parse_faults(args.fault)
-        if faults and args.config is not None:
-            raise ValueError("--fault perturbs the simulator in this process; it cannot be combined with --config")
         if args.control is not None:
             from hal.transport.config import check_loopback_endpoint
 
@@ -124,11 +123,15 @@ def run(args: argparse.Namespace) -> int:
     if recorder is not None:
         _attach_recorder(station, recorder)
     injector = None
+    config = getattr(station, "config", None) if args.config is not None else None
+    if config is not None and config.faults:  # the station config's [faults] first, then --fault
+        faults = parse_faults(config.faults) + faults
     if faults:
         from cell.faults import FaultInjector
 
+        seed = config.fault_seed if config is not None and config.fault_seed is not None else args.seed
         try:
-            injector = FaultInjector(faults, seed=args.seed).attach(station)
+            injector = FaultInjector(faults, seed=seed).attach(station)
         except ValueError as exc:
             station.close()
             return _fail(str(exc))

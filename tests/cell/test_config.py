@@ -54,6 +54,11 @@ def _write(tmp_path: Path, text: str) -> Path:
     ("[station]\nsimulated = false\n[perception]\nmode = 'oracle'\n", "perception.mode: 'oracle' reads"),
     ("[timeouts]\npair_s = -1\n", "timeouts.pair_s: -1 is outside"),
     ("[station\n", "not valid TOML"),
+    ("[faults]\ninject = ['sliip']\n", "faults.inject: unknown fault 'sliip'"),
+    ("[faults]\ninject = 'slip'\n", "faults.inject: expected a list of fault strings"),
+    ("[faults]\ninject = ['slip@0']\n", "faults.inject: fault 'slip@0': the step is 1-based"),
+    ("[faults]\nseed = -1\n", "faults.seed: -1 is outside"),
+    ("[station]\nsimulated = false\n[faults]\ninject = ['slip']\n", "faults.inject: faults act on the simulator"),
 ])
 def test_a_bad_config_is_refused_naming_file_key_and_problem(tmp_path: Path, text: str, expected: str) -> None:
     path = _write(tmp_path, text)
@@ -79,3 +84,10 @@ def test_connect_and_an_explicit_zenoh_file_exclude_each_other(tmp_path: Path) -
 def test_a_missing_file_is_named(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="nowhere.toml"):
         load_station_config(tmp_path / "nowhere.toml")
+
+
+def test_faults_are_named_in_the_station_config(tmp_path: Path) -> None:
+    path = _write(tmp_path, "[faults]\ninject = ['topple_overshoot@3', 'slip']\nseed = 11\n")
+    config = load_station_config(path)
+    assert config.faults == ("topple_overshoot@3", "slip") and config.fault_seed == 11
+    assert load_station_config(_write(tmp_path, "[station]\n")).faults == ()

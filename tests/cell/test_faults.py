@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -14,6 +16,8 @@ from cell.faults import LINK_DROP_S, CameraCheckedOracle, FaultInjector, FaultRe
 from cell.packml import CellStateMachine, State
 from cell.runtime import CellRuntime
 from cell.station import DirectStation, ZenohStation
+from hal.transport.config import free_loopback_endpoint
+from tests.hal.transport.helpers import DeviceProcess
 from trees.loader import load_tree
 
 
@@ -124,7 +128,7 @@ def _stop_test(fault: str, expect: State, recover: Callable[[Any, FaultInjector]
         seen["after_wait"] = injector.motions.after(stop_time)
         recover(station, injector)
         seen["released"] = time.monotonic()
-        machine.command("clear" if state is State.ABORTED else "unhold")
+        machine.command({State.ABORTED: "clear", State.SUSPENDED: "unsuspend"}.get(state, "unhold"))
         return True
 
     try:
@@ -133,12 +137,13 @@ def _stop_test(fault: str, expect: State, recover: Callable[[Any, FaultInjector]
         station.close()
     assert [f.name for f in injector.fired] == [fault] and seen["state"] is expect
     assert seen["fault"] is not None and seen["after_stop"] == 0 and seen["after_wait"] == 0
+    assert machine.state is State.COMPLETE, (machine.state, machine.last_fault, runtime.end_reason)
     assert injector.motions.after(seen["released"]) > 0  # motion again only after the operator's command
-    assert machine.state is State.COMPLETE and len(summaries) == 2 and summaries[1]["success"]
+    assert len(summaries) == 2 and summaries[1]["success"]
     first = summaries[0]
-    if expect is State.HELD:  # the same pair resumed after the unhold: no world reset, one summary
+    if expect in (State.HELD, State.SUSPENDED):  # the same pair resumed: no world reset, one summary
         assert resets == ["side+side-io", "side+side-io"]
-        assert [i["state"] for i in first["interruptions"]] == ["Held"]
+        assert [i["state"] for i in first["interruptions"]] == [expect.value]
         assert first["success"] or first["failure"]
         assert [s["skill"] for s in first["steps"]].count("resume") == 1
     else:  # an aborted pair ends (aborted); after clear, reset and start the next pair packs
@@ -148,7 +153,7 @@ def _stop_test(fault: str, expect: State, recover: Callable[[Any, FaultInjector]
 
 
 def _reset_arm(station: Any, injector: FaultInjector) -> None:
-    station.station.arm.reset()
+    injector.reset_arm()
 
 
 def test_a_protective_stop_holds_the_cell_with_no_motion_until_unhold() -> None:
@@ -168,6 +173,52 @@ def test_killed_devices_hold_the_cell_until_they_are_back_and_unheld() -> None:
     _stop_test("device_killed", State.HELD, revive)
 
 
+def _revive_and_check_it_waits(station: Any, injector: FaultInjector) -> None:
+    injector.revive()
+    time.sleep(0.2)
+    assert injector.motions.after(injector.stops[0][1]) == 0  # back, yet no motion before the operator's command
+
+
+def test_a_camera_lost_while_nothing_moves_suspends_the_cell_and_it_waits_for_unsuspend() -> None:
+    seen = _stop_test("camera_killed", State.SUSPENDED, _revive_and_check_it_waits)
+    assert seen["fault"].severity == "external" and "camera" in seen["fault"].reason
+
+
+class _CameraKilledMidMotion:
+    """Skills whose second skill loses the camera half-way through its motion."""
+
+    def __init__(self, skills: Any, injector: FaultInjector) -> None:
+        self.skills, self.injector, self.started = skills, injector, 0
+
+    def start(self, plan: Any) -> Any:
+        self.started += 1
+        if self.started == 2:
+            self.injector.actuator.at_next_motion("camera_killed")
+        return self.skills.start(plan)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.skills, name)
+
+
+def test_a_camera_lost_mid_motion_holds_the_cell_with_no_motion_after() -> None:
+    station = _station()
+    injector = FaultInjector(seed=1).attach(station)
+    station.skills = _CameraKilledMidMotion(station.skills, injector)  # type: ignore[assignment]
+    machine = CellStateMachine()
+    held_at: list[float] = []
+    machine.add_observer(lambda t: held_at.append(time.monotonic()) if t.state is State.HOLDING else None)
+    runtime = CellRuntime(station, load_tree("sports"), machine, quiet=True, faults=injector, pair_timeout_s=60)
+    try:
+        runtime.run(1, "side+side-io", 1)
+    finally:
+        station.close()
+    assert machine.state is State.HELD and machine.last_fault is not None
+    assert machine.last_fault.severity == "protective" and "camera" in machine.last_fault.reason
+    # The camera going does not stop the arm itself; the guard halts the skill at the next tick, and
+    # from the hold on nothing moves.
+    assert injector.stops and held_at and injector.motions.after(held_at[0]) == 0
+
+
 def test_a_dropped_link_holds_the_cell_and_after_it_returns_waits_for_unhold() -> None:
     def wait_for_link(station: DirectStation, injector: FaultInjector) -> None:
         deadline = time.monotonic() + LINK_DROP_S + 5.0
@@ -178,6 +229,14 @@ def test_a_dropped_link_holds_the_cell_and_after_it_returns_waits_for_unhold() -
         assert injector.motions.after(injector.stops[0][1]) == 0  # back, yet no motion before the unhold
 
     _stop_test("link_drop", State.HELD, wait_for_link)
+
+
+def test_a_controller_heartbeat_stalled_mid_motion_trips_the_arm_watchdog_and_holds_the_cell() -> None:
+    # Two zenoh sessions on loopback TCP: the simulated devices serve on one, the controller's clients
+    # (whose heartbeat the arm's watchdog waits for) connect from the other.
+    station = ZenohStation.embedded("sports", "sports", seed=1, watchdog_s=0.3)
+    seen = _stop_test("heartbeat_stall", State.HELD, _reset_arm, station=station)
+    assert "watchdog" in seen["fault"].reason and "arm in protective_stop" in seen["fault"].reason
 
 
 def test_a_malformed_flood_on_the_command_keys_is_refused_and_the_pair_packs() -> None:
@@ -203,3 +262,33 @@ def test_cell_run_takes_faults_and_names_a_bad_one(capsys: pytest.CaptureFixture
     assert "unknown fault 'nope'" in capsys.readouterr().err
     assert main(["run", "--in-process", "--combo", "side+side-io", "--seed", "1", "--fault", "estop"]) == 1
     assert "Aborted" in capsys.readouterr().err
+
+
+def test_faults_from_a_station_config_fire_in_a_simulator_of_another_process(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    endpoint = free_loopback_endpoint()
+    device = DeviceProcess(endpoint)  # `cell devices --sim`: serves sim/fault next to the devices
+    config = tmp_path / "station.toml"
+    config.write_text(f'[zenoh]\nconnect = ["{endpoint}"]\n[perception]\nmode = "oracle"\n'
+                      '[faults]\ninject = ["gripper_no_close"]\nseed = 3\n', encoding="utf-8")
+    try:
+        rc = main(["run", "--config", str(config), "--combo", "side+side-io", "--seed", "1", "--json",
+                   "--fault", "camera_lost"])  # added to the config's; plain oracle never reads the camera
+    finally:
+        device.stop()
+    summary = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert rc == 0 and summary["success"] and summary["retries"] >= 1  # the gripper really did not close once
+    assert any(s["message"].endswith("the gripper holds nothing") for s in summary["steps"])
+
+
+def test_a_fault_that_cannot_apply_to_the_configured_station_is_refused_with_the_reason(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    endpoint = free_loopback_endpoint()
+    device = DeviceProcess(endpoint)
+    config = tmp_path / "station.toml"
+    config.write_text(f'[zenoh]\nconnect = ["{endpoint}"]\n[perception]\nmode = "oracle"\n', encoding="utf-8")
+    try:
+        rc = main(["run", "--config", str(config), "--fault", "heartbeat_stall"])
+    finally:
+        device.stop()
+    assert rc == 2 and "heartbeat_stall needs the controller in the simulator's process" in capsys.readouterr().err
