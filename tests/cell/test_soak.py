@@ -1,4 +1,4 @@
-"""Bounded soak: 50 simulated pairs with random faults at a fixed seed; every cycle in the log, a known end state."""
+"""Bounded soak: 100 simulated pairs with random faults at a fixed seed; every cycle in the log, a known end state."""
 
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ from cell.station import DirectStation
 from tests.cell.test_faults import _operate
 from trees.loader import load_tree
 
-PAIRS = 50
+PAIRS = 100
+"""The issue asks for about 200; 100 is what fits in 40 s on this 2-core machine (about 0.3 s per pair, most of
+it the simulated skills' physics and the tree loop of cell/pairs.py)."""
 SOAK_FAULTS = [name for name, kind in CATALOGUE.items() if not kind.needs_zenoh and name != "link_drop"]
 """Every fault the in-process station can take (link_drop is device_killed with a 2 s wait: tested alone)."""
 
@@ -42,19 +44,21 @@ def test_a_soak_of_pairs_with_random_faults_logs_every_cycle_and_ends_complete(t
 
     started = time.monotonic()
     try:
-        summaries = _operate(runtime, PAIRS, "random", 8, operator, timeout=55.0)
+        summaries = _operate(runtime, PAIRS, "random", 8, operator, timeout=60.0)
     finally:
         station.close()
     elapsed = time.monotonic() - started
     cycles = log.cycles()
     log.close()
-    assert elapsed < 60.0
+    assert elapsed < 60.0  # a hang guard; the soak takes about 33 s here
     assert machine.state is State.COMPLETE and len(summaries) == PAIRS
     assert len(cycles) == PAIRS and all(c.outcome in ("success", "failure", "aborted", "stopped") for c in cycles)
-    stops = [f for f in injector.fired if f.name in ("protective_stop", "estop", "device_killed")]
+    stops = [f for f in injector.fired if f.name in ("protective_stop", "estop", "device_killed", "camera_killed")]
     assert stops and len(commands) == len(stops)  # every stop waited for exactly one operator command
     assert injector.motions.after(injector.stops[-1][1]) > 0  # production went on after the last stop
-    assert {f.name for f in injector.fired} >= {"slip", "protective_stop", "estop", "device_killed"}
+    assert {f.name for f in injector.fired} >= {"slip", "protective_stop", "estop", "device_killed", "camera_killed"}
+    held = [s for s in summaries if s["interruptions"]]
+    assert held and all(s["steps"][-1]["skill"] != "hold" for s in held)  # every held pair was resumed to its end
     failed = [c for c in cycles if c.outcome != "success"]
     assert all(c.failure_reason for c in failed)  # every cycle that did not pack says why
     assert sum(c.outcome == "success" for c in cycles) >= PAIRS // 2
