@@ -144,3 +144,32 @@ def test_help_and_bad_arguments() -> None:
     bad = subprocess.run([*DEVICES_COMMAND, "--time-scale", "-1"], check=False, cwd=REPO, capture_output=True, text=True,
                          timeout=60)
     assert bad.returncode == 2 and "positive" in bad.stderr
+
+
+def test_the_arm_of_another_process_stops_on_its_watchdog_when_the_controller_heartbeat_stalls(
+        endpoint: str, client_session: zenoh.Session) -> None:
+    from hal.interfaces import CommandRefusedError
+    from hal.messages import ArmMode
+    from hal.transport.clients import ZenohArm
+    from hal.transport.keys import KeySpace
+
+    device = DeviceProcess(endpoint, "--world", "empty", "--time-scale", "1", "--watchdog-s", "0.3")
+    arm = ZenohArm(client_session, KeySpace())
+    try:
+        arm.connect()
+        assert arm.wait_for_device(10.0)
+        q = arm.read_state().q
+        arm.execute(ramp(q, (0.05,) + (0.0,) * 5, 0.6))  # heartbeating: the motion completes
+        assert arm.heartbeat is not None
+        arm.heartbeat.pause()  # the controller falls silent
+        with pytest.raises(CommandRefusedError, match="watchdog"):
+            arm.execute(ramp(arm.read_state().q, (0.3,) + (0.0,) * 5, 3.0))
+        assert arm.last_stop_detail is not None and "watchdog" in arm.last_stop_detail
+        time.sleep(0.1)
+        stopped = arm.read_state()
+        assert stopped.mode is ArmMode.PROTECTIVE_STOP
+        time.sleep(0.3)
+        assert arm.read_state().q == stopped.q  # no motion after the stop
+    finally:
+        arm.close()
+        device.stop()
