@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from hal.interfaces import DeviceUnavailableError
+from hal.interfaces import CommandRefusedError, DeviceUnavailableError
 from hal.messages import ArmMode, GripperCommand
 from hal.transport.clients import ZenohArm, ZenohCamera, ZenohGripper
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
@@ -148,11 +148,6 @@ def test_help_and_bad_arguments() -> None:
 
 def test_the_arm_of_another_process_stops_on_its_watchdog_when_the_controller_heartbeat_stalls(
         endpoint: str, client_session: zenoh.Session) -> None:
-    from hal.interfaces import CommandRefusedError
-    from hal.messages import ArmMode
-    from hal.transport.clients import ZenohArm
-    from hal.transport.keys import KeySpace
-
     device = DeviceProcess(endpoint, "--world", "empty", "--time-scale", "1", "--watchdog-s", "0.3")
     arm = ZenohArm(client_session, KeySpace())
     try:
