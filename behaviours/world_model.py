@@ -13,13 +13,14 @@ READ or WRITE access, so a reader of a behaviour's ``__init__`` sees what it tou
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from enum import StrEnum
 from typing import Any
 
 import py_trees
 
 from hal.scene import VisibleSide
+from skills.params import SideRotation
 
 NAMESPACE = "/pack"
 PERCEPTION = "/pack/perception"
@@ -48,6 +49,8 @@ class PackParams:
     first when either would do. ``preferred_side``: visible side a free push/topple aims for.
     Retry limits bound the closed loop: one step may be retried ``max_retries_per_step`` times,
     a pair ``max_retries_per_pair`` times, and at most ``max_steps_per_pair`` skills run per pair.
+    ``side_topple``: which side -> top rotation topple_side commands (:class:`skills.params.SideRotation`:
+    ``auto`` by the perceived section, ``paper``, ``slender``); optional in a tree file (see OPTIONAL).
     """
 
     use_contact: bool
@@ -60,6 +63,7 @@ class PackParams:
     max_retries_per_pair: int
     max_steps_per_pair: int
     max_perception_failures: int
+    side_topple: SideRotation = SideRotation.AUTO
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -68,6 +72,7 @@ class PackParams:
                 raise ValueError(f"{f.name}: {problem}")
         object.__setattr__(self, "reorient_shoe", ReorientChoice(self.reorient_shoe))
         object.__setattr__(self, "preferred_side", VisibleSide(self.preferred_side))
+        object.__setattr__(self, "side_topple", SideRotation(self.side_topple))
 
     def replace(self, **changes: Any) -> PackParams:
         values = {f.name: getattr(self, f.name) for f in fields(self)}
@@ -89,8 +94,12 @@ PARAM_KINDS: dict[str, tuple[type, ...] | tuple[str, ...]] = {
     "max_retries_per_pair": (int,),
     "max_steps_per_pair": (int,),
     "max_perception_failures": (int,),
+    "side_topple": tuple(c.value for c in SideRotation),
 }
 """Type of each parameter: Python types, or the allowed strings of a choice."""
+
+OPTIONAL: dict[str, Any] = {f.name: f.default for f in fields(PackParams) if f.default is not MISSING}
+"""Parameters a tree file may leave out, with the value they then take (every other one is required)."""
 
 _RANGES: dict[str, tuple[float, float]] = {
     "contact_offset_m": (0.0, 0.05), "grip_pressure": (0.05, 1.0), "speed_scale": (0.01, 1.0),

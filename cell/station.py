@@ -73,7 +73,7 @@ class StationSkills:
         if step.skill == decisions.PUSH:
             return plan_push(ctx, shoe, step.want_visible or params.preferred_side)
         if step.skill == decisions.TOPPLE_SIDE:
-            return plan_topple_side(ctx, shoe, params=ToppleParams(speed_scale=speed))
+            return plan_topple_side(ctx, shoe, params=topple_side_params(params))
         if step.skill == decisions.TOPPLE_TOP:
             return plan_topple_top(ctx, shoe, step.want_visible or params.preferred_side,
                                    params=ToppleParams(speed_scale=speed))
@@ -106,6 +106,16 @@ class StationSkills:
         execution = PlanExecution(plan, self.arm, self.gripper)
         execution.start()
         return execution
+
+
+def topple_side_params(params: PackParams) -> ToppleParams:
+    """What the skill backend gives topple_side for a tree's parameters: its speed and ``side_topple``.
+
+    The one place the tree's choice of side -> top rotation reaches the planner (the benchmark of
+    scripts/bench_skills.py measures through it too); the calibration follows from it in
+    :func:`skills.topple.side_defaults`.
+    """
+    return ToppleParams(speed_scale=params.speed_scale, side_rotation=params.side_topple)
 
 
 def _home_plan(q: NDArray[np.float64], robot: RobotDescription, speed_scale: float) -> MotionPlan:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from enum import StrEnum
 
 from skills.trajectory import DEFAULT_SPEED_SCALE
 
@@ -40,6 +41,19 @@ class ContactPlaceParams(PickPlaceParams):
     rim_gap: float = 0.004
 
 
+class SideRotation(StrEnum):
+    """Which calibrated side -> top rotation topple_side fills unset fields from (a tree's ``side_topple``).
+
+    ``auto``: chosen from the perceived section (:func:`skills.topple.side_defaults`: slender at
+    across / up >= SLENDER_ASPECT, else the paper's); ``paper``: SIDE_DEFAULTS always; ``slender``:
+    SLENDER_SIDE_DEFAULTS always.
+    """
+
+    AUTO = "auto"
+    PAPER = "paper"
+    SLENDER = "slender"
+
+
 @dataclass(frozen=True)
 class ToppleParams:
     """topple_side / topple_top. ``None`` fields take the skill's calibrated default (SIDE/TOP_DEFAULTS)."""
@@ -58,6 +72,13 @@ class ToppleParams:
     arc_step: float = 0.05
     """Largest rotation between IK nodes on the gripper arc (rad)."""
     speed_scale: float = DEFAULT_SPEED_SCALE
+    side_rotation: SideRotation = SideRotation.AUTO
+    """topple_side only: which calibration its ``None`` fields come from (SideRotation); topple_top ignores it."""
+
+    def __post_init__(self) -> None:
+        if str(self.side_rotation) not in tuple(SideRotation):
+            raise ValueError(f"side_rotation: expected one of {', '.join(SideRotation)}, got {self.side_rotation!r}")
+        object.__setattr__(self, "side_rotation", SideRotation(self.side_rotation))
 
     def with_defaults(self, defaults: dict[str, float]) -> ToppleParams:
         """These parameters with every ``None`` calibration field filled from ``defaults``."""
@@ -75,10 +96,10 @@ about, and the fingertip slides off it (the shoe falls back, as the paper's 1/10
 fingertip 80 mm in on the flat side face, presses 20 mm (the paper's "large moment is required") and
 turns the shoe to theta (1 + 1.2): the shoe reaches its top about 70 % of the time in hal.sim."""
 SLENDER_ASPECT = 1.4
-"""Side-state section across / up from which topple_side uses SLENDER_SIDE_DEFAULTS (theta = atan of it,
+"""Side-state section across / up from which topple_side's ``auto`` uses SLENDER_SIDE_DEFAULTS (theta = atan of it,
 54.5 deg). The paper's types lying on their side: high heel 1.69, leather 1.12, sports 1.08, sandal 0.85."""
-SIDE_TOPPLE = ToppleParams().with_defaults(SIDE_DEFAULTS)
-SLENDER_SIDE_TOPPLE = ToppleParams().with_defaults(SLENDER_SIDE_DEFAULTS)
+SIDE_TOPPLE = ToppleParams(side_rotation=SideRotation.PAPER).with_defaults(SIDE_DEFAULTS)
+SLENDER_SIDE_TOPPLE = ToppleParams(side_rotation=SideRotation.SLENDER).with_defaults(SLENDER_SIDE_DEFAULTS)
 TOP_TOPPLE = ToppleParams().with_defaults(TOP_DEFAULTS)
 
 

@@ -24,6 +24,7 @@ from skills.params import (
     SLENDER_SIDE_DEFAULTS,
     TOP_DEFAULTS,
     TOP_TOPPLE,
+    SideRotation,
     ToppleParams,
 )
 from skills.plan import MotionPlan, PlanBuilder, SkillContext
@@ -114,13 +115,18 @@ def _angles_or_refuse(skill: str, compute: object, *args: float) -> ToppleAngles
     return angles
 
 
-def side_defaults(across: float, up: float) -> dict[str, float]:
+def side_defaults(across: float, up: float, rotation: SideRotation = SideRotation.AUTO) -> dict[str, float]:
     """The calibration topple_side fills unset parameters from, for a side-state section ``across`` x ``up``.
 
-    A slender section (across / up >= SLENDER_ASPECT: a high heel, 125 x 74 mm) gets the slender
-    rotation (SLENDER_SIDE_DEFAULTS: onto the flat face, deeper, further); every other the paper's.
+    ``rotation`` is the shoe type's choice (a tree's ``side_topple``): ``paper`` and ``slender`` name
+    the calibration; ``auto`` picks by the section: a slender one (across / up >= SLENDER_ASPECT: a
+    high heel, 125 x 74 mm) gets the slender rotation (SLENDER_SIDE_DEFAULTS: onto the flat face,
+    deeper, further), every other the paper's.
     """
-    return SLENDER_SIDE_DEFAULTS if across >= SLENDER_ASPECT * up else SIDE_DEFAULTS
+    rotation = SideRotation(rotation)
+    if rotation is SideRotation.AUTO:
+        rotation = SideRotation.SLENDER if across >= SLENDER_ASPECT * up else SideRotation.PAPER
+    return SLENDER_SIDE_DEFAULTS if rotation is SideRotation.SLENDER else SIDE_DEFAULTS
 
 
 def plan_topple_side(
@@ -134,12 +140,13 @@ def plan_topple_side(
     ``direction`` (world, horizontal) is the way the shoe should tip; None = towards the sole, as
     Algorithm 1's toppleDirection finds it from the topline keypoint. A direction towards the upper
     is refused (that tips the shoe onto its upper). Unset calibration fields of ``params`` come from
-    :func:`side_defaults` (the slender rotation for a high heel). Raises SkillPlanningError.
+    :func:`side_defaults` for ``params.side_rotation`` (``auto``: the slender rotation for a high
+    heel's section); the plan's notes record the values used. Raises SkillPlanningError.
     """
     validate_shoe(shoe)
     if shoe.state is not ShoeState.SIDE:
         raise precondition(f"topple_side needs a side-state shoe, the shoe is {shoe.state}")
-    params = params.with_defaults(side_defaults(shoe.width, shoe.height))
+    params = params.with_defaults(side_defaults(shoe.width, shoe.height, params.side_rotation))
     z_h = side_state_z(shoe)
     d = -z_h
     if direction is not None:

@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from behaviours.world_model import PackParams, check_param
+from behaviours.world_model import OPTIONAL, PackParams, check_param
 from trees.registry import Registry, default_registry
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -270,7 +270,7 @@ class _Loader:
                 values[key] = float(value) if isinstance(value, int) and not isinstance(value, bool) \
                     and key in ("contact_offset_m", "grip_pressure", "speed_scale") else value
         for f in fields(PackParams):
-            if f.name not in entries:
+            if f.name not in entries and f.name not in OPTIONAL:
                 self.problem(file, key_line, f"params: missing parameter {f.name!r}")
         for key, value in overrides.items():
             problem = check_param(key, value)
@@ -278,7 +278,7 @@ class _Loader:
                 self.problem(file, key_line, f"override {key}: {problem}")
             else:
                 values[key] = value
-        if len(values) != len(fields(PackParams)):
+        if any(f.name not in values and f.name not in OPTIONAL for f in fields(PackParams)):
             return None
         return PackParams(**values)
 

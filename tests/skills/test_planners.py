@@ -233,3 +233,19 @@ def test_topple_side_turns_a_slender_section_further_onto_its_flat_face() -> Non
     assert turned(ours) > turned(paper) + math.radians(20)
     explicit = plan_topple_side(ctx, slender, params=ToppleParams(overshoot=0.3))
     assert explicit.notes["overshoot"] == pytest.approx(0.3)  # a caller's value wins over the defaults
+
+
+def test_the_shoe_types_side_rotation_overrides_the_sections_choice() -> None:
+    """``ToppleParams.side_rotation`` (a tree's side_topple): paper or slender whatever the section; auto by it."""
+    from skills.params import SIDE_DEFAULTS, SLENDER_SIDE_DEFAULTS, SideRotation, ToppleParams
+    from skills.topple import side_defaults
+
+    ctx, (shoe,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
+    slender = replace(shoe, width=0.125, height=0.074)
+    for section, rotation, expected in ((slender, "paper", SIDE_DEFAULTS), (shoe, "slender", SLENDER_SIDE_DEFAULTS),
+                                        (slender, "auto", SLENDER_SIDE_DEFAULTS), (shoe, "auto", SIDE_DEFAULTS)):
+        plan = plan_topple_side(ctx, section, params=ToppleParams(side_rotation=SideRotation(rotation)))
+        assert {k: plan.notes[k] for k in expected} == pytest.approx(expected), (rotation, section.width)
+    assert side_defaults(0.125, 0.074, SideRotation.PAPER) is SIDE_DEFAULTS
+    with pytest.raises(ValueError, match="side_rotation: expected one of auto, paper, slender, got 'thin'"):
+        ToppleParams(side_rotation="thin")  # type: ignore[arg-type]

@@ -129,3 +129,14 @@ def test_invalid_yaml_and_include_problems(tmp_path: Path) -> None:
 def test_unknown_tree_name_lists_the_shipped_ones() -> None:
     with pytest.raises(FileNotFoundError, match="shipped: high_heel, leather, sandal, sports"):
         load_tree("clogs")
+
+
+def test_side_topple_is_optional_and_validated(tmp_path: Path) -> None:
+    """``side_topple`` may be left out (auto, the section decides); a bad value is named with its line."""
+    assert load_tree(write(tmp_path, "root: {perceive: {name: P}}\n")).params.side_topple == "auto"
+    assert load_tree("high_heel").params.side_topple == "slender"
+    assert {load_tree(n).params.side_topple for n in ("sports", "leather", "sandal")} == {"paper"}
+    path = write(tmp_path, "root: {perceive: {name: P}}\n", params=PARAMS + "  side_topple: skinny\n")
+    assert problems(path) == [(14, "params.side_topple: expected one of auto, paper, slender, got 'skinny'")]
+    with pytest.raises(TreeFileError, match="override side_topple: expected one of auto, paper, slender"):
+        load_tree("high_heel", overrides={"side_topple": 1})

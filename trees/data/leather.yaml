@@ -10,6 +10,7 @@ params:
   speed_scale: 1.0            # fraction of the robot's speed/acceleration limits
   reorient_shoe: nearest_box   # which shoe to reorient or place first when either would do
   preferred_side: outside     # visible side a free push/topple aims for
+  side_topple: paper          # side->top rotation: the paper's (auto: chosen by the section)
   max_retries_per_step: 2
   max_retries_per_pair: 4
   max_steps_per_pair: 12
