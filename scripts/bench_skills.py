@@ -1,11 +1,14 @@
 """Benchmark of the skill planners: planning time (IK + trajectories + checks) and robot time per skill.
 
     .venv/bin/python scripts/bench_skills.py [--repeats 200] [--speed-scale 0.5] [--sim-matrix 10]
+                                             [--side-topple auto|paper|slender]
 
 Planning is timed on oracle perceptions of scenes from hal.sim's CellWorld reset (random poses in the shoe
 area, seeded); the arm starts at HOME_Q. ``--sim-matrix N`` also executes every skill N times per shoe type in
 the simulated cell and prints how often the physics produced the expected state (the calibration table of
-docs/skills.md).
+docs/skills.md). topple_side gets what the product commands: the shoe type's tree file's ``side_topple``
+through the station's skill backend (cell.station.topple_side_params; ``auto`` where a type has no tree
+file), unless ``--side-topple`` names another; the output says which calibration was commanded.
 """
 
 from __future__ import annotations
@@ -24,25 +27,45 @@ from hal.scene import ShoeState, VisibleSide
 from hal.sim.catalogue import load_box, load_shoe
 from hal.sim.world import CellWorld
 from perception.oracle import oracle_perception
+from cell.station import topple_side_params
 from perception.types import PerceivedShoe
 from skills.contact_place import plan_contact_place
-from skills.params import SIDE_TOPPLE, TOP_TOPPLE, ContactPlaceParams, PickPlaceParams, PushParams
+from skills.params import TOP_TOPPLE, ContactPlaceParams, PickPlaceParams, PushParams, SideRotation, ToppleParams
 from skills.place import first_shoe_x_axis, plan_pick_and_place_first, plan_pick_and_place_second
 from skills.plan import MotionPlan, SkillContext
 from skills.push import plan_push
 from skills.results import SkillPlanningError
 from skills.topple import plan_topple_side, plan_topple_top
+from skills.trajectory import DEFAULT_SPEED_SCALE
+from trees.loader import load_tree
 
 Planner = Callable[[SkillContext, PerceivedShoe], MotionPlan]
 
 
-def _cases(speed: float) -> dict[str, tuple[str, ShoeState, Planner]]:
+def product_side_topple(shoe_type: str, speed: float, choice: str | None) -> tuple[ToppleParams, str]:
+    """topple_side's parameters as the station's skill backend builds them for ``shoe_type``'s tree file
+    (at ``speed``; ``choice`` replaces the file's side_topple), and where the choice came from."""
+    try:
+        tree = load_tree(shoe_type, overrides={"speed_scale": speed})
+    except FileNotFoundError:
+        rotation = SideRotation(choice or SideRotation.AUTO)
+        source = "--side-topple, not the product's" if choice else "no tree file: the default, as the product"
+        return ToppleParams(speed_scale=speed, side_rotation=rotation), f"side_topple {rotation} ({source})"
+    params = tree.params if choice is None else tree.params.replace(side_topple=choice)
+    source = "--side-topple, not the product's" if choice else f"trees/data/{tree.path.name}, as the product"
+    return topple_side_params(params), f"side_topple {params.side_topple} ({source})"
+
+
+def commanded(plan: MotionPlan) -> str:
+    """The side -> top calibration a topple_side plan used (its notes)."""
+    n = plan.notes
+    return (f"contact_inset {n['contact_inset'] * 1000:.0f} mm, press_depth {n['press_depth'] * 1000:.0f} mm, "
+            f"overshoot {n['overshoot']:.1f}")
+
+
+def _cases(speed: float, ts: ToppleParams) -> dict[str, tuple[str, ShoeState, Planner]]:
     pp, cp = PickPlaceParams(speed_scale=speed), ContactPlaceParams(speed_scale=speed)
-    ts, tt, pu = (
-        replace(SIDE_TOPPLE, speed_scale=speed),
-        replace(TOP_TOPPLE, speed_scale=speed),
-        PushParams(speed_scale=speed),
-    )
+    tt, pu = replace(TOP_TOPPLE, speed_scale=speed), PushParams(speed_scale=speed)
     fx = np.array([1.0, 0.0, 0.0])
     return {
         "pick_and_place_first": (
@@ -68,15 +91,21 @@ def _second_x(ctx: SkillContext, shoe: PerceivedShoe) -> np.ndarray:
     return first_shoe_x_axis(first)
 
 
-def bench_planning(repeats: int, speed: float, shoe_type: str) -> None:
+def bench_planning(repeats: int, speed: float, shoe_type: str, side_topple: str | None) -> None:
     robot = default_robot()
-    world = CellWorld(load_shoe(shoe_type), load_box(shoe_type), robot, seed=0)
+    model = load_shoe(shoe_type)
+    world = CellWorld(model, load_box(shoe_type), robot, seed=0)
+    ts, source = product_side_topple(shoe_type, speed, side_topple)
     print(
         f"planning time per skill ({shoe_type}, {repeats} scenes, best of 3 per scene, speed scale {speed}); "
         "robot time of the plan"
     )
     print(f"{'skill':24s} {'median ms':>9s} {'p99 ms':>7s} {'robot s':>8s} {'refused':>8s}")
-    for name, (combo, state, planner) in _cases(speed).items():
+    side_calibrations: set[str] = set()
+    for name, (combo, state, planner) in _cases(speed, ts).items():
+        if not all(model.has_state(part.split("-")[0]) for part in combo.split("+")):
+            print(f"{name:24s} n/a: {shoe_type} has no stable state for {combo}")
+            continue
         times: list[float] = []
         robot_s: list[float] = []
         refused = 0
@@ -105,6 +134,8 @@ def bench_planning(repeats: int, speed: float, shoe_type: str) -> None:
                 continue
             times.append(best)
             robot_s.append(plan.robot_time_s)
+            if name == "topple_side":
+                side_calibrations.add(commanded(plan))
         if not times:
             print(f"{name:24s} all {refused} refused")
             continue
@@ -113,9 +144,10 @@ def bench_planning(repeats: int, speed: float, shoe_type: str) -> None:
             f"{name:24s} {statistics.median(times):9.2f} {p99:7.2f} {statistics.median(robot_s):8.2f} "
             f"{refused:8d}"
         )
+    print(f"topple_side commanded: {source} -> {'; '.join(sorted(side_calibrations)) or 'no plan'}")
 
 
-def sim_matrix(n: int) -> None:
+def sim_matrix(n: int, side_topple: str | None) -> None:
     from tests.skills.simcell import SimCell, sim_cell  # the test helper wires world, arm and gripper
 
     def attempt(cell: SimCell, planner: Planner, name: str) -> MotionPlan | None:
@@ -127,10 +159,12 @@ def sim_matrix(n: int) -> None:
 
     print(
         f"\nsimulated outcomes per shoe type ({n} seeds each): expected state reached / tried "
-        "(refused plans count as failures, in brackets)"
+        "(refused plans count as failures, in brackets); side->top as the product commands it"
     )
     for shoe_type in ("sports", "high_heel", "leather", "sandal"):
         model = load_shoe(shoe_type)
+        ts, source = product_side_topple(shoe_type, DEFAULT_SPEED_SCALE, side_topple)
+        side_calibrations: set[str] = set()
         row: dict[str, list[bool]] = {}
         refused: dict[str, int] = {}
 
@@ -151,8 +185,10 @@ def sim_matrix(n: int) -> None:
             t = cell.truth("left")
             record("top->side", t.state is ShoeState.SIDE and t.visible_side is want, plan)
             cell = sim_cell(shoe_type, "side+side-io", seed)
-            plan = attempt(cell, plan_topple_side, "left")
+            plan = attempt(cell, lambda c, s, p=ts: plan_topple_side(c, s, params=p), "left")
             record("side->top", cell.truth("left").state is ShoeState.TOP, plan)
+            if plan is not None:
+                side_calibrations.add(commanded(plan))
             if model.has_state("bottom"):
                 cell = sim_cell(shoe_type, "bottom+bottom", seed)
                 plan = attempt(cell, lambda c, s, w=want: plan_push(c, s, w), "left")
@@ -192,6 +228,7 @@ def sim_matrix(n: int) -> None:
         print(
             f"{shoe_type:10s} " + "  ".join(f"{k} {sum(v)}/{len(v)} ({refused[k]})" for k, v in row.items())
         )
+        print(f"{'':10s} side->top commanded: {source} -> {'; '.join(sorted(side_calibrations)) or 'no plan'}")
 
 
 def main() -> None:
@@ -200,12 +237,14 @@ def main() -> None:
     parser.add_argument("--speed-scale", type=float, default=0.5)
     parser.add_argument("--shoe", default="sports")
     parser.add_argument("--sim-matrix", type=int, default=0, metavar="N")
+    parser.add_argument("--side-topple", choices=[str(c) for c in SideRotation], default=None,
+                        help="topple_side's rotation instead of the tree file's side_topple (default: the tree's)")
     args = parser.parse_args()
     if not 0 < args.speed_scale <= 1 or not math.isfinite(args.speed_scale):
         parser.error("--speed-scale must be in (0, 1]")
-    bench_planning(args.repeats, args.speed_scale, args.shoe)
+    bench_planning(args.repeats, args.speed_scale, args.shoe, args.side_topple)
     if args.sim_matrix:
-        sim_matrix(args.sim_matrix)
+        sim_matrix(args.sim_matrix, args.side_topple)
 
 
 if __name__ == "__main__":

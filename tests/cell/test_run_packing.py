@@ -9,9 +9,9 @@ stable bottom state, so their bottom combinations do not exist.
 
 High heels in side+side-same need one shoe toppled from its side, the transition the paper's
 primitive fails 9 times in 10 (the fingertip slides off the rounded edge and the shoe falls back;
-docs/simulator.md). skills/ commands the slender rotation for such a section (onto the flat face,
-deeper, further; docs/skills.md), which the physics tips to the top about 4 times in 5; the closed
-loop retries the fall-backs, so this cell packs like the others.
+docs/simulator.md). The high-heel tree file says ``side_topple: slender``, so topple_side commands the
+slender rotation (onto the flat face, deeper, further; docs/skills.md), which the physics tips to the
+top about 4 times in 5; the closed loop retries the fall-backs, so this cell packs like the others.
 """
 
 from __future__ import annotations
