@@ -49,6 +49,8 @@ EXTERNAL_DEVICES = frozenset({"camera"})
 """Devices whose loss, while nothing moves, is an external condition (suspend) rather than a stop (hold)."""
 
 POLL_S = 0.02
+FRESH_STATE_WAIT_S = 1.0
+"""How long the device check waits for an arm state sampled after it began (a stream at 500 Hz: ms)."""
 STOP_DETAIL_WAIT_S = 1.0
 """How long the runtime waits for the arm's answer to the motion a stop cut short (to name the cause)."""
 
@@ -246,14 +248,30 @@ class CellRuntime:
         return Severity.PROTECTIVE
 
     def _device_problem(self) -> tuple[str, Severity] | None:
-        """Why no pair may start now (arm unsafe, device missing) and how bad, or None."""
+        """Why no pair may start now (arm unsafe, device missing) and how bad, or None.
+
+        Decided on an arm state sampled after the check began: right after an operator reset the arm
+        and unheld, the newest sample of a streamed state (zenoh) can still be from before the reset.
+        """
         health = self.station.health
+        self._await_fresh_arm_state()
         missing = health.missing_devices()
         arm = None if "arm" in missing else health.arm_problem()
         if not missing and arm is None:
             return None
         reason = "; ".join(([f"device missing: {', '.join(missing)}"] if missing else []) + ([arm] if arm else []))
         return f"cannot run the pair: {reason}", self._severity(reason, moving=False)
+
+    def _await_fresh_arm_state(self) -> None:
+        """Wait (at most FRESH_STATE_WAIT_S) for an arm state sampled from now on, where the arm streams it."""
+        arm = _device_arm(self.station)
+        since = getattr(arm, "read_state_since", None)
+        if since is None or not getattr(arm, "device_present", lambda: False)():
+            return  # read directly (always current), or missing: the health check says so
+        try:
+            since(time.time(), FRESH_STATE_WAIT_S)
+        except DeviceError:
+            pass  # no fresh sample: the health check reads what there is and reports it
 
     def _stop_detail(self) -> str | None:
         """What the arm said when it cut the last motion short (e.g. its watchdog), if it says."""

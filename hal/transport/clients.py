@@ -42,7 +42,7 @@ from hal.messages import (
 )
 from hal.transport.heartbeat import DEFAULT_HEARTBEAT_PERIOD_S, HeartbeatSender
 from hal.transport.keys import ARM, CAMERA, GRIPPER, KeySpace
-from hal.transport.wire import BYTES, JSON
+from hal.transport.wire import BYTES, JSON, log, read_stamp
 
 DEFAULT_TIMEOUT = 2.0
 """Seconds a request waits for its reply (an execute waits the trajectory's duration on top)."""
@@ -197,19 +197,34 @@ class _ZenohDevice(Device):
 
 
 class _StateSubscriber:
-    """Keeps the newest state sample's bytes; the zenoh callback only stores them."""
+    """Keeps the newest state sample's bytes and when it was sampled; the zenoh callback only stores them.
+
+    ``sampled_ns`` is the publisher's wall-clock stamp (taken before it read the state, see
+    :meth:`hal.transport.servers.ArmServer`), or the arrival time for a sample without one.
+    """
 
     def __init__(self) -> None:
         self.latest: bytes | None = None
         self.received_at = 0.0
+        self.sampled_ns = 0
         self.count = 0
         self.arrived = threading.Event()
+        self._newer = threading.Condition()
 
     def __call__(self, sample: zenoh.Sample) -> None:
-        self.latest = sample.payload.to_bytes()
-        self.received_at = time.monotonic()
-        self.count += 1
+        stamp = read_stamp(sample.attachment)
+        with self._newer:
+            self.latest = sample.payload.to_bytes()
+            self.received_at = time.monotonic()
+            self.sampled_ns = stamp[0] if stamp is not None else time.time_ns()
+            self.count += 1
+            self._newer.notify_all()
         self.arrived.set()
+
+    def wait_sampled_since(self, wall_ns: int, timeout: float) -> bool:
+        """Wait up to ``timeout`` s for a sample taken at or after ``wall_ns``; True once there is one."""
+        with self._newer:
+            return self._newer.wait_for(lambda: self.latest is not None and self.sampled_ns >= wall_ns, timeout)
 
 
 _ARM_STOP_OUTCOMES = frozenset({"protective_stop", "emergency_stop", "fault", "watchdog"})
@@ -270,6 +285,21 @@ class ZenohArm(_ZenohDevice, Arm):
         replied = self._replied
         return replied if replied is not None and state.stamp < replied.stamp else state
 
+    def read_state_since(self, wall_s: float, timeout: float | None = None) -> JointState:
+        """The newest ``arm/state``, sampled by the arm at or after ``wall_s`` (``time.time()``).
+
+        What a decision taken after an operator's action must read (the device check after an
+        unhold): the newest sample may have been read just before the operator reset the arm, and a
+        state stream on a loaded machine can be that much behind. Waits up to ``timeout`` (default the
+        client timeout) for such a sample; DeviceUnavailableError if none comes.
+        """
+        self._require_present()
+        wait = self.timeout if timeout is None else timeout
+        if not self._state.wait_sampled_since(int(wall_s * 1e9), wait):
+            raise DeviceUnavailableError(f"no {self.keys.arm_state} sample taken after the check began "
+                                         f"within {wait} s (the state stream stalled)")
+        return self.read_state()
+
     def state_age(self) -> float:
         """Seconds since the last ``arm/state`` sample arrived (inf if none)."""
         return time.monotonic() - self._state.received_at if self._state.count else float("inf")
@@ -291,6 +321,7 @@ class ZenohArm(_ZenohDevice, Arm):
                 error = reply.error or f"{self.keys.arm_execute}: refused without a reason"
                 if reply.fields.get("outcome") in _ARM_STOP_OUTCOMES:
                     self._stop_detail = f"the arm reports: {error.split(';')[0]}"
+                self._note_refused_state(reply.fields.get("state"))
                 raise CommandRefusedError(error)
             fields = reply.fields
         finally:
@@ -301,6 +332,16 @@ class ZenohArm(_ZenohDevice, Arm):
             raise DeviceError(f"{self.keys.arm_execute}: reply without a valid state: {exc}") from exc
         self._replied = state
         return state
+
+    def _note_refused_state(self, raw: Any) -> None:
+        """A refusal or cut-short motion's reply carries the arm's state then (e.g. in protective stop):
+        read_state never shows an older sample, so a guard sees the stop at once, not one stream period later."""
+        if raw is None:
+            return
+        try:
+            self._replied = JointState.from_json(raw)
+        except (AttributeError, TypeError, MessageError) as exc:
+            log.debug("arm/execute refusal with an unreadable state: %s", exc)
 
     def stop(self) -> None:
         """Ask the arm to stop; returns once the device acknowledged (the arm has halted)."""

@@ -163,9 +163,9 @@ class ArmServer(_DeviceServer):
 
     def _publish_state(self) -> None:
         assert self._publisher is not None
-        state = self.arm.read_state()
         self._seq += 1
-        self._publisher.put(dumps(state.to_json()), attachment=stamp_attachment(self._seq))
+        stamp = stamp_attachment(self._seq)  # before the read: the state is at least as new as its stamp
+        self._publisher.put(dumps(self.arm.read_state().to_json()), attachment=stamp)
 
     def _on_execute(self, query: zenoh.Query) -> None:
         """Parse, refuse if busy, check limits and start position, then start the motion thread."""

@@ -2,7 +2,9 @@
 
 Every published state sample and every camera frame carries an 8+8 byte attachment: the sender's
 wall-clock time of publication (``time.time_ns()``, little-endian int64) and a sequence number
-(uint64), so a receiver on the same machine can measure latency and count lost samples.
+(uint64), so a receiver on the same machine can measure latency and count lost samples. The arm
+server takes the stamp just before it reads the state, so a receiver also knows the state is no
+older than the stamp (``ZenohArm.read_state_since``).
 """
 
 from __future__ import annotations

@@ -239,6 +239,15 @@ def test_a_controller_heartbeat_stalled_mid_motion_trips_the_arm_watchdog_and_ho
     assert "watchdog" in seen["fault"].reason and "arm in protective_stop" in seen["fault"].reason
 
 
+def test_an_unhold_right_after_the_arm_reset_is_decided_on_the_arm_state_after_the_reset() -> None:
+    # A slow arm/state stream (4 Hz) still shows the protective stop up to 250 ms after the operator's
+    # reset; the device check after the unhold must wait for a state the arm took after it, or the
+    # cell goes straight back into Held (what a loaded machine's 500 Hz stream did now and then).
+    station = ZenohStation.embedded("sports", "sports", seed=1, state_rate_hz=4.0, watchdog_s=None)
+    seen = _stop_test("protective_stop", State.HELD, _reset_arm, station=station)
+    assert "protective stop" in seen["fault"].reason
+
+
 def test_a_malformed_flood_on_the_command_keys_is_refused_and_the_pair_packs() -> None:
     station = ZenohStation.embedded("sports", "sports", seed=1)
     summaries, injector, machine, _ = _run(station, "malformed_flood", "side+side-io")

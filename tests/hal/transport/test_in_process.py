@@ -7,10 +7,13 @@ import time
 
 import numpy as np
 import pytest
+import zenoh
 
 from hal.interfaces import CommandRefusedError, DeviceNotConnectedError, DeviceUnavailableError
 from hal.messages import ArmMode, GripperCommand
 from hal.robot import HOME_Q
+from hal.sim.hooks import EmptyWorld
+from hal.sim.station import SimStation
 from hal.transport.clients import ZenohArm
 from hal.transport.keys import KeySpace
 from tests.hal.transport.conftest import Served
@@ -154,3 +157,28 @@ def test_back_to_back_executes_see_the_arm_where_the_last_one_left_it(served: Se
         final = served.arm.execute(ramp(start.q, delta, 0.2))
         assert served.arm.read_state().stamp >= final.stamp
         assert np.allclose(served.arm.read_state().q, final.q)
+
+
+def test_read_state_since_waits_for_a_sample_the_arm_took_after_the_given_time(
+        sessions: tuple[zenoh.Session, zenoh.Session]) -> None:
+    """A slow state stream (4 Hz) keeps a protective stop in its newest sample for up to 250 ms after a
+    reset; ``read_state_since`` answers with the state from after the reset, and names a stalled stream."""
+    station = SimStation(EmptyWorld(), state_rate_hz=4.0)
+    servers = station.serve(sessions[0], KeySpace("slow"))
+    arm = ZenohArm(sessions[1], KeySpace("slow"))
+    arm.connect()
+    try:
+        assert arm.wait_for_device(5.0)
+        station.arm.protective_stop()
+        deadline = time.monotonic() + 5.0
+        while arm.read_state().mode is not ArmMode.PROTECTIVE_STOP and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert arm.read_state().mode is ArmMode.PROTECTIVE_STOP
+        station.arm.reset()
+        assert arm.read_state_since(time.time(), timeout=5.0).mode is ArmMode.IDLE
+        with pytest.raises(DeviceUnavailableError, match="stalled"):
+            arm.read_state_since(time.time() + 60.0, timeout=0.1)
+    finally:
+        arm.close()
+        servers.close()
+        station.close()
