@@ -42,7 +42,7 @@ from perception.oracle import oracle_perception
 from perception.types import Perception
 from skills.contact_place import plan_contact_place
 from skills.executor import PlanExecution, execute_plan
-from skills.params import PickPlaceParams, ToppleParams
+from skills.params import ContactPlaceParams, PickPlaceParams, PushParams, ToppleParams
 from skills.place import plan_pick_and_place_first, plan_pick_and_place_second
 from skills.plan import ArmMotion, MotionPlan, SkillContext
 from skills.push import plan_push
@@ -69,23 +69,22 @@ class StationSkills:
             raise precondition(f"{step.skill}: the shoe it was planned for is not perceived")
         ctx = SkillContext(perception, q, self.robot, perception.table_z)
         shoe = perception.shoes[step.shoe.index]
-        speed = params.speed_scale
+        given = planner_params(params)
         if step.skill == decisions.PUSH:
-            return plan_push(ctx, shoe, step.want_visible or params.preferred_side)
+            return plan_push(ctx, shoe, step.want_visible or params.preferred_side, given.push)
         if step.skill == decisions.TOPPLE_SIDE:
-            return plan_topple_side(ctx, shoe, params=topple_side_params(params))
+            return plan_topple_side(ctx, shoe, params=given.topple_side)
         if step.skill == decisions.TOPPLE_TOP:
-            return plan_topple_top(ctx, shoe, step.want_visible or params.preferred_side,
-                                   params=ToppleParams(speed_scale=speed))
+            return plan_topple_top(ctx, shoe, step.want_visible or params.preferred_side, params=given.topple_top)
         if step.skill == decisions.PLACE_FIRST:
-            return plan_pick_and_place_first(ctx, shoe, PickPlaceParams(speed_scale=speed))
+            return plan_pick_and_place_first(ctx, shoe, given.pick_place)
         if not perception.shoes_in_box:
             raise precondition(f"{step.skill}: no first shoe perceived in the box")
         first_x = perception.shoes_in_box[0].x_axis
         if step.skill == decisions.PLACE_SECOND:
-            return plan_pick_and_place_second(ctx, shoe, first_x, PickPlaceParams(speed_scale=speed))
+            return plan_pick_and_place_second(ctx, shoe, first_x, given.pick_place)
         if step.skill == decisions.CONTACT_PLACE:
-            return plan_contact_place(ctx, shoe, first_x, offset_m=params.contact_offset_m)
+            return plan_contact_place(ctx, shoe, first_x, params=given.contact_place)
         raise precondition(f"no planner for skill {step.skill!r}")
 
     def home(self, speed_scale: float = 0.5, tolerance: float = 1e-3) -> float:
@@ -108,14 +107,40 @@ class StationSkills:
         return execution
 
 
-def topple_side_params(params: PackParams) -> ToppleParams:
-    """What the skill backend gives topple_side for a tree's parameters: its speed and ``side_topple``.
+@dataclass(frozen=True)
+class PlannerParams:
+    """What each planner gets from a tree's parameters (:func:`planner_params`)."""
 
-    The one place the tree's choice of side -> top rotation reaches the planner (the benchmark of
-    scripts/bench_skills.py measures through it too); the calibration follows from it in
-    :func:`skills.topple.side_defaults`.
+    push: PushParams
+    topple_side: ToppleParams
+    topple_top: ToppleParams
+    pick_place: PickPlaceParams
+    """pick_and_place_first and pick_and_place_second."""
+    contact_place: ContactPlaceParams
+
+
+def planner_params(params: PackParams) -> PlannerParams:
+    """The one mapping from a tree's parameters to the planners' (the skill backend plans through it).
+
+    ``speed_scale`` reaches every planner (go_home takes it directly); ``grip_pressure`` the grasp of
+    pick_and_place_first/second and contact_place (push and the topples close the fingers into a tip at
+    full supply: nothing is gripped); ``contact_offset_m`` contact_place; ``side_topple`` topple_side.
+    Every other calibration field keeps the planner's default.
     """
-    return ToppleParams(speed_scale=params.speed_scale, side_rotation=params.side_topple)
+    speed, grip = params.speed_scale, params.grip_pressure
+    return PlannerParams(
+        push=PushParams(speed_scale=speed),
+        topple_side=ToppleParams(speed_scale=speed, side_rotation=params.side_topple),
+        topple_top=ToppleParams(speed_scale=speed),
+        pick_place=PickPlaceParams(speed_scale=speed, grip_pressure=grip),
+        contact_place=ContactPlaceParams(speed_scale=speed, grip_pressure=grip, offset_m=params.contact_offset_m),
+    )
+
+
+def topple_side_params(params: PackParams) -> ToppleParams:
+    """What the skill backend gives topple_side for a tree's parameters (scripts/bench_skills.py measures
+    through it); the calibration follows from its ``side_rotation`` in :func:`skills.topple.side_defaults`."""
+    return planner_params(params).topple_side
 
 
 def _home_plan(q: NDArray[np.float64], robot: RobotDescription, speed_scale: float) -> MotionPlan:

@@ -26,11 +26,16 @@ class PickPlaceParams:
     """None: the paper's trisection point. A length: place a side-state shoe with its sole this far from its
     wall (B for the first shoe, C for the second) instead, leaving the middle of the box free."""
     speed_scale: float = DEFAULT_SPEED_SCALE
+    grip_pressure: float = 1.0
+    """Supply fraction (0..1, 1 = full) the gripper closes on the shoe with (a tree's ``grip_pressure``);
+    the release vents, whatever this is."""
 
     def __post_init__(self) -> None:
         for name in ("approach_height", "grasp_depth", "transfer_clearance", "release_gap", "retreat_height"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be a non-negative length, got {getattr(self, name)}")
+        if not 0.0 < self.grip_pressure <= 1.0:  # also refuses NaN
+            raise ValueError(f"grip_pressure must be a supply fraction in (0, 1], got {self.grip_pressure}")
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from perception.types import PerceivedShoe
 from skills.geometry import eq5_grasp_angle, validate_shoe
 from skills.kinematics import tool_down_pose, tool_yaw, wrap_angle
 from skills.params import PickPlaceParams
-from skills.plan import PlanBuilder
+from skills.plan import GripperAction, PlanBuilder
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,8 @@ class Grasp:
 
 def add_pick(builder: PlanBuilder, shoe: PerceivedShoe, params: PickPlaceParams, transfer_z: float) -> Grasp:
     """Append open, approach, descend, close (expecting a hold) and lift to ``transfer_z`` or higher.
+
+    The grasp closes at ``params.grip_pressure`` of the supply (the shoe type's, from its tree file).
 
     ``transfer_z`` is the lowest TCP height the following transfer needs (held shoe clear of the rim).
     """
@@ -45,7 +47,8 @@ def add_pick(builder: PlanBuilder, shoe: PerceivedShoe, params: PickPlaceParams,
     builder.gripper(False, "open before the approach")
     builder.joint_to(above, "approach above the grasp")
     builder.line_to(grasp, "descend onto the shoe", contact=True)
-    builder.gripper(True, "grasp the shoe", expect_holding=True)
+    # PlanBuilder.gripper has no pressure argument: the grasp is the one close that takes the shoe type's.
+    builder.steps.append(GripperAction(True, "grasp the shoe", pressure=params.grip_pressure, expect_holding=True))
     builder.line_to(
         tool_down_pose(np.array([xy[0], xy[1], lift_z]), tool), "lift the shoe", holding_depth=held
     )

@@ -346,9 +346,14 @@ class SimArm(_SimConnection, Arm):
 class SimGripper(_SimConnection, Gripper):
     """The soft gripper: closing or opening takes ``settle_s`` sim seconds, then the world says if it holds.
 
-    ``pressure`` is accepted and reported back through the state's command echo only; the world
-    hook decides holding from the arm pose.
+    ``pressure`` is validated by :class:`GripperCommand` and recorded (``commands``, the latest
+    ``HISTORY``), not simulated: the world hook decides holding from the arm pose alone
+    (``WorldHooks.on_gripper`` carries no pressure and the world has no grip-force model), so a low
+    pressure holds a shoe as firmly as full supply here.
     """
+
+    HISTORY = 64
+    """Commands kept in ``commands`` (oldest dropped first)."""
 
     def __init__(self, hooks: WorldHooks, arm: SimArm, *, settle_s: float = 0.3) -> None:
         if settle_s < 0:
@@ -359,6 +364,8 @@ class SimGripper(_SimConnection, Gripper):
         self._device_name = "sim gripper"
         self._lock = threading.Lock()
         self._state = GripperState(closed=False, holding=False, stamp=0.0)
+        self.commands: list[GripperCommand] = []
+        """What the gripper was commanded, oldest first (close and pressure as received)."""
 
     def read_state(self) -> GripperState:
         self._require()
@@ -370,6 +377,8 @@ class SimGripper(_SimConnection, Gripper):
         if not isinstance(command, GripperCommand):
             raise TypeError(f"command: expected a GripperCommand, got {type(command).__name__}")
         with self._lock:
+            self.commands.append(command)
+            del self.commands[:-self.HISTORY]
             self.arm.clock.sleep(self.settle_s)
             q = np.array(self.arm.read_state().q)
             holding = bool(self.hooks.on_gripper(command.close, q))
