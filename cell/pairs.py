@@ -8,6 +8,7 @@ the tree is ticked only in Execute), see the running leaf and log each step as i
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,6 +25,14 @@ from trees.loader import TreeSpec
 
 Status = py_trees.common.Status
 PAIR_TIMEOUT_S = 600.0
+TICK_WAIT_S = 0.005
+"""While a skill runs on its thread, the tree is ticked when it ends or after this long (wall time), whichever
+comes first: the guard and the gate are still looked at every few ms, but a fast (simulated) skill is not
+polled hundreds of times, each tick taking the interpreter from the thread that moves the arm."""
+PERCEIVE_WAIT_S = 0.02
+"""The same while a perception runs (nothing moves then: the gate is looked at every 20 ms)."""
+IDLE_TICK_S = 0.001
+"""Between ticks when no skill is running (a leaf waiting on something else)."""
 
 PRE_PLACEMENT = "pre-placement"
 PLACEMENT = "placement"
@@ -73,8 +82,9 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
         combo = pick_combo(station, combo, seed)
         control.reset(combo, seed)
     py_trees.blackboard.Blackboard.clear()
-    progress: PackProgress = install_services(params=spec.params, perception_source=station.perception,
-                                              skills=station.skills, health=station.health)
+    work = _PairWork(station.skills, station.perception)
+    progress: PackProgress = install_services(params=spec.params, perception_source=work.perception,
+                                              skills=work.skills, health=station.health)
     root = build_tree(spec)
     tree = py_trees.trees.BehaviourTree(root)
     # No setup timeout: py_trees implements it with a signal, which only the main thread may use, and
@@ -111,7 +121,7 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
                         recorder.section(world, step.skill)
                         last_episode = episode
             shown = len(progress.steps)
-            time.sleep(0.001)
+            work.wait()
     finally:
         tree.interrupt()
         tree.shutdown()
@@ -140,6 +150,77 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
     if not quiet:
         _print_pair(summary, out)
     return summary
+
+
+class _PairWork:
+    """What runs beside the tree during one pair: the skill it started last and the perception under way.
+
+    ``skills`` and ``perception`` wrap the station's backends for the tree; ``wait()`` is the pair
+    loop's pause between ticks: until the running skill (its ``wait``, a thread join) or the
+    perception under way ends, at most TICK_WAIT_S or PERCEIVE_WAIT_S; IDLE_TICK_S when neither runs.
+    """
+
+    def __init__(self, skills: Any, perception: Any) -> None:
+        self.skills = _StartedSkills(skills)
+        self.perception = _TimedPerception(perception)
+
+    def wait(self) -> None:
+        execution = self.skills.running
+        if execution is not None:
+            execution.wait(TICK_WAIT_S)
+        elif not self.perception.wait(PERCEIVE_WAIT_S):
+            time.sleep(IDLE_TICK_S)
+
+
+class _StartedSkills:
+    """The station's skill backend, remembering the execution it started last (while it runs)."""
+
+    def __init__(self, skills: Any) -> None:
+        self._skills = skills
+        self._last: Any = None
+
+    def start(self, plan: Any) -> Any:
+        execution = self._skills.start(plan)
+        self._last = execution
+        return execution
+
+    @property
+    def running(self) -> Any:
+        """The last started execution while it runs and can be waited for, else None."""
+        execution = self._last
+        if execution is None or not callable(getattr(execution, "wait", None)) \
+                or not getattr(execution, "running", False):
+            return None
+        return execution
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._skills, name)
+
+
+class _TimedPerception:
+    """The perception source, with an event for the call under way (it runs on the Perceive leaf's worker)."""
+
+    def __init__(self, source: Any) -> None:
+        self._source = source
+        self._under_way: threading.Event | None = None
+
+    def perceive(self) -> Any:
+        done = self._under_way = threading.Event()
+        try:
+            return self._source.perceive()
+        finally:
+            done.set()
+
+    def wait(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` for the perception under way; False (at once) when none is."""
+        done = self._under_way
+        if done is None or done.is_set():
+            return False
+        done.wait(timeout)
+        return True
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._source, name)
 
 
 def _print_pair(summary: dict[str, Any], out: Any) -> None:

@@ -76,6 +76,7 @@ class CellWorld:
         self.stamp = 0.0
         self.events: list[dict[str, Any]] = []
         self.last_result: sec.SectionResult | None = None
+        self._rest_poses: dict[tuple[ShoeState, bool], tuple[sec.SectionPose, float]] = {}
 
     # ------------------------------------------------------------------------------ set-up
 
@@ -114,15 +115,24 @@ class CellWorld:
                side: VisibleSide | None) -> _Shoe:
         """A shoe at rest in ``state`` with its footprint centre at (x, y): settled by the section physics."""
         roll = state_roll(state, side, hand)
-        plus_y_up = math.sin(roll) > 0
-        pose = sec.rest_pose(self.shoe_model, state, plus_y_up)
-        params = sec.nominal_params(self.shoe_model)
-        rest = sec.settle(self.shoe_model, pose, params, max_time=2.0).pose
+        rest, centre_y = self._rest(state, math.sin(roll) > 0)
         rotation = rotation_z(yaw) @ rotation_x(rest.roll)
         u = rotation_z(yaw)[:, 1]
-        centre_y = self._section_centre(rest)
         position = np.array([x, y, self.table_z]) + u * (rest.y - centre_y) + np.array([0, 0, rest.z])
         return _Shoe(name, hand, rotation, position)
+
+    def _rest(self, state: ShoeState, plus_y_up: bool) -> tuple[sec.SectionPose, float]:
+        """The settled section pose of a shoe lying in ``state`` and its footprint centre (y).
+
+        The nominal physics is deterministic and does not depend on where on the table the shoe
+        lies, so it is settled once per state and side (a reset tries many places for each shoe).
+        """
+        key = (state, plus_y_up)
+        if key not in self._rest_poses:
+            pose = sec.rest_pose(self.shoe_model, state, plus_y_up)
+            rest = sec.settle(self.shoe_model, pose, sec.nominal_params(self.shoe_model), max_time=2.0).pose
+            self._rest_poses[key] = (rest, self._section_centre(rest))
+        return self._rest_poses[key]
 
     def _section_centre(self, pose: sec.SectionPose) -> float:
         pts = pose.transform(np.array(self.shoe_model.outline))
@@ -149,17 +159,16 @@ class CellWorld:
         if len(t) == 0:
             return
         self.stamp += float(t[-1] - t[0])
-        poses = np.array([self.robot.tcp_pose(qi, self._data) for qi in q])
-        if self._held is not None:
+        if self._held is not None:  # a carried shoe follows the TCP: only the pose it ends (or slips) at counts
             if "slip" in self._faults:
                 self._faults.discard("slip")
-                mid = len(poses) // 2
-                self._carry(poses[mid])
+                self._carry(self.robot.tcp_pose(q[len(q) // 2], self._data))
                 self.events.append({"event": "slip", "shoe": self._shoes[self._held].name})
                 self._release()
                 return
-            self._carry(poses[-1])
+            self._carry(self.robot.tcp_pose(q[-1], self._data))
             return
+        poses = np.array([self.robot.tcp_pose(qi, self._data) for qi in q])
         for i, shoe in enumerate(self._shoes):
             if shoe.held:
                 continue
