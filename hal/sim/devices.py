@@ -162,9 +162,15 @@ class SimArm(_SimConnection, Arm):
         self.heartbeats = 0
 
     def close(self) -> None:
-        """Stop a running motion, then disconnect (safe twice)."""
+        """Stop a running motion and disconnect (safe twice).
+
+        A running motion is asked to stop first and ends at its next control cycle (its execute then
+        raises); close does not wait for that: a caller that waits for the disconnect from inside the
+        control loop (a fault acted out mid-motion) would otherwise hold the loop up until a halt wait
+        timed out (0.5 s of wall time per killed arm, at any time scale).
+        """
         if self._connected and self._busy:
-            self.stop()
+            self._request_stop("stopped", ArmMode.STOPPED)
         super().close()
 
     # ---------------------------------------------------------------- state
@@ -250,13 +256,16 @@ class SimArm(_SimConnection, Arm):
         n = max(1, math.ceil(duration / self.cycle - 1e-9))
         grid = np.minimum(np.arange(n + 1) * self.cycle, duration)
         q_all, qd_all = sample_trajectory(traj, grid)
-        start = self.clock.now()
+        clock = self.clock
+        start = clock.now()
         self._last_heartbeat = checked = time.monotonic()
-        cycle_real = self.clock.real_seconds(self.cycle)
+        cycle_real = clock.real_seconds(self.cycle)
+        wake = (start + grid).tolist()  # Python floats: the loop runs once per cycle, numpy scalars are slow
+        sleep_until, lock = clock.sleep_until, self._lock
         executed = 1
         outcome = "completed"
         for k in range(1, n + 1):
-            self.clock.sleep_until(start + grid[k])
+            sleep_until(wake[k])
             reason = self._stop_reason
             if reason is None and self.watchdog_s is not None:
                 now = time.monotonic()
@@ -271,7 +280,7 @@ class SimArm(_SimConnection, Arm):
             if reason is not None:
                 outcome = reason
                 break
-            with self._lock:
+            with lock:
                 self._q = q_all[k]
                 self._qd = qd_all[k]
             executed = k + 1

@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
 from hal.robot import RobotDescription, default_robot
@@ -168,11 +169,21 @@ class CellWorld:
                 return
             self._carry(self.robot.tcp_pose(q[-1], self._data))
             return
-        poses = np.array([self.robot.tcp_pose(qi, self._data) for qi in q])
+        poses = self._tcp_poses(q)
         for i, shoe in enumerate(self._shoes):
             if shoe.held:
                 continue
             self._sweep(i, t, poses)
+
+    def _tcp_poses(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """TCP poses (N x 4 x 4) along a motion: the same numbers as ``robot.tcp_pose`` per sample,
+        with only the TCP frame placed after each forward kinematics (not all the model's frames)."""
+        model, data, frame = self.robot.model, self._data, self.robot.tcp_frame_id
+        poses = np.empty((len(q), 4, 4))
+        for i, qi in enumerate(q):
+            pin.forwardKinematics(model, data, qi)
+            poses[i] = pin.updateFramePlacement(model, data, frame).homogeneous
+        return poses
 
     def on_gripper(self, closed: bool, q: NDArray[np.float64]) -> bool:
         tcp = self.robot.tcp_pose(np.asarray(q, dtype=float), self._data)
