@@ -23,6 +23,7 @@ as stopped. ``auto=False`` (``cell run --control``) waits for an operator's comm
 
 from __future__ import annotations
 
+import threading
 import time
 import uuid
 from collections.abc import Callable
@@ -49,6 +50,7 @@ EXTERNAL_DEVICES = frozenset({"camera"})
 """Devices whose loss, while nothing moves, is an external condition (suspend) rather than a stop (hold)."""
 
 POLL_S = 0.02
+"""The longest a wait state goes without looking at the machine (it wakes at once on a state change)."""
 FRESH_STATE_WAIT_S = 1.0
 """How long the device check waits for an arm state sampled after it began (a stream at 500 Hz: ms)."""
 STOP_DETAIL_WAIT_S = 1.0
@@ -99,6 +101,18 @@ class CellRuntime:
 
     def run(self, pairs: int, combo: str, seed: int) -> list[dict[str, Any]]:
         """Pack ``pairs`` pairs (pair i: seed + i); returns the summaries of the pairs that ended."""
+        changed = threading.Event()  # a wait state ends on the operator's command, not on a poll period
+
+        def on_change(_: Any) -> None:
+            changed.set()
+
+        self.machine.add_observer(on_change)
+        try:
+            return self._run(pairs, combo, seed, changed)
+        finally:
+            self.machine.remove_observer(on_change)
+
+    def _run(self, pairs: int, combo: str, seed: int, changed: threading.Event) -> list[dict[str, Any]]:
         if self.log is not None:
             self.log.mark_interrupted()
         if self.auto:
@@ -141,7 +155,8 @@ class CellRuntime:
                     self.end_reason = f"no operator command within {self.wait_timeout_s} s in state {state.value}"
                     self._abandon_pending()
                     return self.summaries
-                time.sleep(POLL_S)
+                changed.wait(POLL_S)
+                changed.clear()
                 continue
             waited_since = time.monotonic()
 

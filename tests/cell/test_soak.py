@@ -1,4 +1,4 @@
-"""Bounded soak: 100 simulated pairs with random faults at a fixed seed; every cycle in the log, a known end state."""
+"""Bounded soak: 110 simulated pairs with random faults at a fixed seed; every cycle in the log, a known end state."""
 
 from __future__ import annotations
 
@@ -15,9 +15,12 @@ from cell.station import DirectStation
 from tests.cell.test_faults import _operate
 from trees.loader import load_tree
 
-PAIRS = 100
-"""The issue asks for about 200; 100 is what fits in 40 s on this 2-core machine (about 0.3 s per pair, most of
-it the simulated skills' physics and the tree loop of cell/pairs.py)."""
+PAIRS = 110
+"""The issue asks for about 200; 110 is what fits in 40 s on this loaded 2-core machine (about 0.3 s per pair:
+half of it rendering the camera frame each perception checks, the rest the skills' planning, the simulated
+arm and the section physics)."""
+HANG_S = 0.75 * PAIRS
+"""A hang guard, not a timing: two to three times what the soak takes here."""
 SOAK_FAULTS = [name for name, kind in CATALOGUE.items() if not kind.needs_zenoh and name != "link_drop"]
 """Every fault the in-process station can take (link_drop is device_killed with a 2 s wait: tested alone)."""
 
@@ -44,13 +47,13 @@ def test_a_soak_of_pairs_with_random_faults_logs_every_cycle_and_ends_complete(t
 
     started = time.monotonic()
     try:
-        summaries = _operate(runtime, PAIRS, "random", 8, operator, timeout=60.0)
+        summaries = _operate(runtime, PAIRS, "random", 8, operator, timeout=HANG_S)
     finally:
         station.close()
     elapsed = time.monotonic() - started
     cycles = log.cycles()
     log.close()
-    assert elapsed < 60.0  # a hang guard; the soak takes about 33 s here
+    assert elapsed < HANG_S
     assert machine.state is State.COMPLETE and len(summaries) == PAIRS
     assert len(cycles) == PAIRS and all(c.outcome in ("success", "failure", "aborted", "stopped") for c in cycles)
     stops = [f for f in injector.fired if f.name in ("protective_stop", "estop", "device_killed", "camera_killed")]
