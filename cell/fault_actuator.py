@@ -247,7 +247,7 @@ class FaultActuator:
         if self.serving is not None:
             threading.Thread(target=self.serving.stop, args=(names,), name="kill-servers", daemon=True).start()
             if ARM in names:
-                _from_thread(sim.arm.stop, lambda: not sim.arm.is_moving)
+                _from_thread(sim.arm.stop, lambda: sim.arm.stop_requested)
         else:
             devices = [getattr(sim, n) for n in names]
             _from_thread(lambda: [d.close() for d in devices], lambda: not any(d.is_connected for d in devices))

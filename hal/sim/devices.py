@@ -190,6 +190,14 @@ class SimArm(_SimConnection, Arm):
         return self._busy
 
     @property
+    def stop_requested(self) -> bool:
+        """The current motion has been told to end (True when idle): its loop halts at the next cycle.
+
+        A fault fired from inside the control loop can wait for this, never for the halt itself.
+        """
+        return not self._busy or self._stop_reason is not None
+
+    @property
     def is_executing(self) -> bool:
         """An execute is under way (same as ``is_moving``; the name the cell runtime asks for)."""
         return self._busy
