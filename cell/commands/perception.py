@@ -28,6 +28,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     train.add_argument("--limit", type=int, default=None, help="use only the first N shoes (quick runs)")
+    train.add_argument("--input-size", type=int, default=None,
+                       help="crop and heat-map side in pixels (default: perception.crop.CROP_SIZE)")
+    train.add_argument("--init", type=Path, default=None,
+                       help="weights file to fine-tune from (its architecture replaces --input-size)")
     train.add_argument("--resume", action="store_true", help="continue from OUT.ckpt")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(func=_train)
@@ -56,11 +60,13 @@ def _synth(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from perception.network import NetConfig
     from perception.train import TrainConfig, train
 
+    net = NetConfig() if args.input_size is None else NetConfig(input_size=args.input_size)
     cfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, lr_drop=args.lr_drop,
-                      seed=args.seed, threads=args.threads, limit=args.limit)
-    result = train(args.data, args.out, cfg, resume=args.resume, progress=not args.quiet)
+                      seed=args.seed, threads=args.threads, limit=args.limit, net=net)
+    result = train(args.data, args.out, cfg, resume=args.resume, progress=not args.quiet, init=args.init)
     print(f"wrote {result['weights']} (checkpoint {result['checkpoint']})")
     return 0
 

@@ -83,17 +83,18 @@ class ShoeStyle:
     straps: bool
     arch: float  # how far (fraction of H) the medial sole rises under the arch
     medial_shade: float  # brightness factor of the medial face (1 = same as lateral)
+    accent: Color | None = None  # lateral mark (logo stripe, trim, buckle); None = plain lateral face
 
 
 STYLES: dict[str, ShoeStyle] = {
     "sports": ShoeStyle((200, 60, 50), (235, 235, 230), (40, 40, 45), (0.20, 0.11, 0.30), True, False, False,
-                        0.22, 0.97),
+                        0.30, 0.92, (245, 245, 240)),
     "leather": ShoeStyle((90, 55, 30), (45, 35, 30), (150, 110, 80), (0.20, 0.10, 0.28), False, False, False,
-                         0.20, 0.97),
+                         0.28, 0.92, (165, 120, 70)),
     "high_heel": ShoeStyle((20, 20, 25), (120, 30, 30), (200, 170, 150), (0.30, 0.25, 0.32), False, True, False,
-                           0.0, 0.90),
+                           0.0, 0.80),
     "sandal": ShoeStyle((150, 110, 70), (60, 50, 40), (205, 180, 140), (0.45, 0.40, 0.40), False, False, True,
-                        0.15, 0.97),
+                        0.22, 0.92, (215, 190, 60)),
 }
 DEFAULT_STYLE = STYLES["sports"]
 
@@ -123,6 +124,19 @@ def _outline(style: ShoeStyle, length: float, width: float, sign: float, scale: 
     return np.concatenate([lateral, medial])
 
 
+def _flank(style: ShoeStyle, length: float, width: float, sign: float, lateral: bool, inner_scale: float,
+           u_range: tuple[float, float] = (0.12, 0.88), n: int = 14) -> NDArray[np.float64]:
+    """Band (N x 2, shoe XY) between one edge of the outline and the same edge scaled by ``inner_scale``."""
+    outer = _outline(style, length, width, sign, 1.0, u_range, n)
+    inner = _outline(style, length, width, sign, inner_scale, u_range, n)
+    half = slice(0, n) if lateral else slice(n, 2 * n)
+    return np.concatenate([outer[half], inner[half][::-1]])
+
+
+def _mix(a: Color, b: Color, f: float) -> Color:
+    return (a[0] * (1 - f) + b[0] * f, a[1] * (1 - f) + b[1] * f, a[2] * (1 - f) + b[2] * f)
+
+
 def _ellipse(cx: float, cy: float, ax: float, ay: float, n: int = 16) -> NDArray[np.float64]:
     t = np.linspace(0, 2 * np.pi, n, endpoint=False)
     return np.stack([cx + ax * np.cos(t), cy + ay * np.sin(t)], axis=1)
@@ -140,8 +154,8 @@ def _profile(style: ShoeStyle, length: float, height: float, medial: bool) -> tu
         z_bot = z_bot + arch_bump * height * np.exp(-((u - 0.45) / 0.12) ** 2)
         z_top = np.maximum(z_top, z_bot + 0.12 * height)
     else:
-        rise = style.arch if medial else 0.04
-        z_bot = rise * height * np.exp(-((u - 0.45) / 0.11) ** 2)
+        rise = style.arch if medial else 0.03
+        z_bot = rise * height * np.exp(-((u - 0.45) / (0.14 if medial else 0.11)) ** 2)
     x = (u - 0.5) * length
     upper = np.concatenate([np.stack([x, z_top], 1), np.stack([x, z_bot], 1)[::-1]])
     band = 0.14 if style.high_heel else (0.18 if style.straps else 0.24)
@@ -194,6 +208,20 @@ def shoe_facets(shoe: ShoeInScene, owner: int) -> list[_Facet]:
         if style.laces:
             lace = np.array([[-0.17, -0.12], [0.20, -0.10], [0.20, 0.10], [-0.17, 0.12]]) * [length, width]
             facets.append(_Facet(at_z(lace, 0.86 * height), up, (235, 235, 235), owner, "laces", x_axis))
+    # --- the flanks seen from above (both side faces as the outline's edges): lateral with its mark,
+    # medial darker and, where the arch is cut out, the sole showing under it
+    rim_z = (0.22 if style.straps else 0.45) * height + 0.002
+    inner_scale = 0.85 if style.straps else 0.72
+    for lateral in (True, False):
+        band = _flank(style, length, width, sign, lateral, inner_scale)
+        if lateral:
+            tone = _mix(style.upper, style.accent, 0.6) if style.accent else _scale(style.upper, 0.9)
+        else:
+            tone = _scale(style.upper, 0.85 * style.medial_shade)
+        facets.append(_Facet(at_z(band, rim_z), up, tone, owner))
+        if not lateral and style.arch > 0:
+            arch = _flank(style, length, width, sign, False, 0.9, (0.32, 0.58), 8)
+            facets.append(_Facet(at_z(arch, rim_z + 0.001), up, style.sole, owner))
     # --- sole (normal -Z): outline with tread
     facets.append(_Facet(at_z(outline, 0.0), down, style.sole, owner, "tread", x_axis))
     heel_block = _outline(style, length, width, sign, 0.8, (0.03, 0.25), 8)
@@ -208,6 +236,9 @@ def shoe_facets(shoe: ShoeInScene, owner: int) -> list[_Facet]:
         facets.append(_Facet(at_y(upper, y), side, _scale(style.upper, shade), owner))
         for sole in soles:
             facets.append(_Facet(at_y(sole, y + face_sign * 0.001), side, _scale(style.sole, shade), owner))
+        if style.accent is not None and not medial:  # lateral logo stripe / trim / buckle
+            mark = np.array([[-0.12, 0.30], [0.18, 0.62], [0.26, 0.62], [-0.02, 0.30]]) * [length, height]
+            facets.append(_Facet(at_y(mark, y + face_sign * 0.0015), side, style.accent, owner))
         if not style.straps:  # collar notch where the opening meets the top line
             cu, hl, _ = style.opening
             notch = np.array([[(cu - hl - 0.5) * length, 0.90 * height], [(cu + hl - 0.5) * length, 0.96 * height],

@@ -1,5 +1,6 @@
 """The simulated D415: aligned colour/depth, true table depth, raised objects, labels from the 3D scene."""
 
+import dataclasses
 import time
 
 import numpy as np
@@ -62,3 +63,37 @@ def test_noise_holes_and_speed() -> None:
     for _ in range(3):
         r.render(scene)
     assert (time.perf_counter() - t) / 3 < 0.5  # generous: a shared CPU; see scripts/bench_perception.py
+
+
+def _pixels_of(color: np.ndarray, rgb: tuple[float, float, float], tol: float = 6.0) -> int:
+    """How many pixels show a face of colour ``rgb`` lit from above (the renderer's Lambert gain)."""
+    lit = np.array(rgb) * (0.55 + 0.45 / np.linalg.norm([0.3, -0.2, 1.0]))
+    return int((np.abs(color.astype(float) - lit).max(axis=-1) < tol).sum())
+
+
+def test_inside_and_outside_faces_differ_and_both_flanks_show_from_above() -> None:
+    # the cues eq. s1 needs: the lateral face carries its mark, the medial one the arch, and from
+    # above both flanks are drawn (a top-state shoe shows its inside and its outside)
+    from hal.sim.render import STYLES, _mix, _scale
+
+    style = STYLES["leather"]
+    assert style.accent is not None
+    r = Renderer(noise=False)
+
+    def leather(state: ShoeState, side: VisibleSide | None) -> tuple[np.ndarray, int]:
+        scene = _scene(state, side)
+        shoe = dataclasses.replace(scene.shoes[0], shoe_type="leather")
+        color, depth = r.render(dataclasses.replace(scene, shoes=(shoe,)))
+        x, y, w, h = r.render_labelled(dataclasses.replace(scene, shoes=(shoe,)))[2][0].bbox
+        raised = int((depth[y:y + h, x:x + w] < 945).sum())  # shoe pixels (table at 950 mm)
+        return color, raised
+
+    outside_up, outside_area = leather(ShoeState.SIDE, VisibleSide.OUTSIDE)
+    inside_up, inside_area = leather(ShoeState.SIDE, VisibleSide.INSIDE)
+    assert _pixels_of(outside_up, style.accent) > 100
+    assert _pixels_of(inside_up, style.accent) == 0
+    # the arch: the medial face is cut away under it, the table shows through
+    assert inside_area < 0.96 * outside_area, (inside_area, outside_area)
+    top, _ = leather(ShoeState.TOP, None)
+    assert _pixels_of(top, _mix(style.upper, style.accent, 0.6)) > 100  # lateral flank
+    assert _pixels_of(top, _scale(style.upper, 0.85 * style.medial_shade)) > 100  # medial flank
