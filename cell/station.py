@@ -234,11 +234,16 @@ def keypoint_perception(camera: Any, config: StationConfig) -> CameraPerception:
 
 @dataclass
 class DirectStation:
-    """In-process shortcut (tests, benchmarks): simulated devices called directly, no zenoh, oracle perception."""
+    """In-process shortcut (tests, benchmarks): simulated devices called directly, no zenoh.
+
+    Perception is the oracle by default; ``perception="keypointnet"`` reads the simulated camera
+    directly and runs the KeypointNet pipeline on its frames (what `cell bench packing --perception
+    keypointnet` measures without the transport).
+    """
 
     world: CellWorld
     station: SimStation
-    perception: OraclePerception
+    perception: PerceptionSource
     skills: StationSkills
     health: DeviceHealth
     control: LocalWorldControl
@@ -247,13 +252,18 @@ class DirectStation:
 
     @classmethod
     def create(cls, shoe: str, box: str, seed: int = 0, noise_m: float = 0.0,
-               time_scale: float = math.inf) -> DirectStation:
+               time_scale: float = math.inf, perception: str = "oracle",
+               weights: Path | None = None) -> DirectStation:
+        if perception not in PERCEPTION_MODES:
+            raise ValueError(f"perception mode {perception!r}: expected one of {', '.join(PERCEPTION_MODES)}")
         world = CellWorld(load_shoe(shoe), load_box(box), seed=seed)
         station = SimStation(hooks=world, time_scale=time_scale)
         devices = {"arm": station.arm, "gripper": station.gripper, "camera": station.camera}
-        return cls(world, station, OraclePerception(world, noise_m, seed),
-                   StationSkills(station.arm, station.gripper, station.robot), DeviceHealth(station.arm, devices),
-                   LocalWorldControl(world), station.camera)
+        source: PerceptionSource = (OraclePerception(world, noise_m, seed) if perception == "oracle" else
+                                    keypoint_perception(station.camera, StationConfig(simulated=True, weights=weights)))
+        return cls(world, station, source, StationSkills(station.arm, station.gripper, station.robot),
+                   DeviceHealth(station.arm, devices), LocalWorldControl(world), station.camera,
+                   "in-process simulated station (direct device calls, no zenoh), perception " + perception)
 
     @property
     def local_world(self) -> CellWorld:

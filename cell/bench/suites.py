@@ -24,7 +24,7 @@ def combos_for(shoe: str) -> list[str]:
 
 
 def packing_specs(trials: int, seed: int, shoes: tuple[str, ...] = PAPER_SHOES,
-                  combos: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
+                  combos: tuple[str, ...] | None = None, perception: str = "oracle") -> list[dict[str, Any]]:
     specs = []
     for shoe in shoes:
         for combo in combos_for(shoe):
@@ -33,7 +33,7 @@ def packing_specs(trials: int, seed: int, shoes: tuple[str, ...] = PAPER_SHOES,
             for mode in ("closed_loop", "open_loop"):
                 for i in range(trials):
                     specs.append({"suite": "packing", "shoe": shoe, "combo": combo, "mode": mode,
-                                  "contact": True, "seed": seed + i})
+                                  "contact": True, "seed": seed + i, "perception": perception})
     return specs
 
 
@@ -56,7 +56,12 @@ def pack_trial(spec: dict[str, Any]) -> dict[str, Any]:
     if spec["mode"] == "open_loop":
         overrides.update(OPEN_LOOP_OVERRIDES)
     tree = load_tree(spec["shoe"], overrides=overrides or None)
-    station = DirectStation.create(spec["shoe"], spec["shoe"], seed=spec["seed"])
+    perception = spec.get("perception", "oracle")
+    if perception == "keypointnet":  # one inference thread per worker: the bench runs a worker per core
+        import torch
+
+        torch.set_num_threads(1)
+    station = DirectStation.create(spec["shoe"], spec["shoe"], seed=spec["seed"], perception=perception)
     try:
         summary = pack_pair(station, tree, spec["combo"], spec["seed"], quiet=True)
     finally:

@@ -28,7 +28,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     p.add_argument("--shoes", default=None, help="comma-separated shoe types (default: the paper's four)")
     p.add_argument("--combos", default=None, help="comma-separated combinations (default: all seven)")
     p.add_argument("--perception", choices=("keypointnet", "oracle"), default=None,
-                   help="timing suite: perception to time (default keypointnet when its weights are shipped)")
+                   help="packing suite: perception the trees run on (default oracle, the simulator's ground "
+                        "truth); timing suite: perception to time (default keypointnet when its weights are "
+                        "shipped)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -50,13 +52,15 @@ def run(args: argparse.Namespace) -> int:
     started = time.monotonic()
 
     if args.suite in ("packing", "all"):
-        specs = suites.packing_specs(args.trials, args.seed, shoes, combos)
+        perception = args.perception or "oracle"
+        specs = suites.packing_specs(args.trials, args.seed, shoes, combos, perception)
         run_trials(specs, suites.pack_trial, store, args.jobs, "packing", not args.no_progress)
-        records = [r for r in store.records() if r["spec"]["suite"] == "packing"]
+        records = [r for r in store.records() if r["spec"]["suite"] == "packing"
+                   and r["spec"].get("perception", "oracle") == perception]
         rows = report.packing_rows(records)
         report.plot_packing(rows, args.out / "packing.png")
         summary["packing"] = rows
-        sections.append("## Packing success (simulation) vs the paper\n\n" + _packing_goal(rows) + "\n\n"
+        sections.append(f"## Packing success (simulation, perception {perception}) vs the paper\n\n" + _packing_goal(rows) + "\n\n"
                         + report.packing_markdown(rows) + "\n\n![packing](packing.png)")
     if args.suite in ("counts", "all"):
         specs = suites.counts_specs(args.seed, shoe=shoes[0])
