@@ -1,4 +1,4 @@
-"""Bounded soak: 110 simulated pairs with random faults at a fixed seed; every cycle in the log, a known end state."""
+"""Bounded soak: 200 simulated pairs with random faults at a fixed seed; every cycle in the log, a known end state."""
 
 from __future__ import annotations
 
@@ -15,10 +15,9 @@ from cell.station import DirectStation
 from tests.cell.test_faults import _operate
 from trees.loader import load_tree
 
-PAIRS = 110
-"""The issue asks for about 200; 110 is what fits in 40 s on this loaded 2-core machine (about 0.3 s per pair:
-half of it rendering the camera frame each perception checks, the rest the skills' planning, the simulated
-arm and the section physics)."""
+PAIRS = 200
+"""The issue's size; about 0.25 s per pair on this 2-core machine (half of it rendering the camera frame each
+perception checks, the rest the skills' planning, the simulated arm and the section physics)."""
 HANG_S = 0.75 * PAIRS
 """A hang guard, not a timing: two to three times what the soak takes here."""
 SOAK_FAULTS = [name for name, kind in CATALOGUE.items() if not kind.needs_zenoh and name != "link_drop"]
