@@ -66,7 +66,10 @@ def first_topple_side(station: DirectStation, side_topple: str | None) -> Motion
             plan = next((p for p in skills.plans if p.skill == "topple_side"), None)
             time.sleep(0.002)
     finally:
-        root.stop(Status.INVALID)
+        root.stop(Status.INVALID)  # cancels the running skill; its execute thread ends a cycle later
+        idle_by = time.monotonic() + 5.0
+        while station.station.arm.is_moving and time.monotonic() < idle_by:
+            time.sleep(0.005)
     assert plan is not None, f"the tree planned {[p.skill for p in skills.plans]}, no topple_side"
     return plan
 
