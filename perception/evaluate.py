@@ -7,7 +7,8 @@ As in the paper, KeypointNet is scored on each labelled shoe's crop (from its la
 - state_precision: per state, the share of shoes predicted in that state (eq. s1 on the predicted
   confidences) that are in it (paper 0.9565 / 0.9722 / 1.0);
 - yaw_error_deg, roll_error_deg: mean absolute error over shoes in the top state; yaw from the
-  deprojected toe and heel (eq. 5), roll from the depth at the two side keypoints (paper 1.09 / 4.26);
+  deprojected toe and heel (eq. 5), roll from the depth along the line between the two side
+  keypoints (:func:`perception.geometry.top_roll`; paper 1.09 / 4.26);
 - fps: KeypointNet inference on one crop at a time on this machine (paper: 36 on an RTX 3080).
 
 Also reported: state accuracy, inside/outside accuracy of side-state shoes, per-type breakdown.
@@ -29,7 +30,7 @@ from perception.crop import apply_matrix, invert_matrix, shoe_crop_matrix, warp
 from perception.dataset import CocoDataset, KeypointSample, load_coco
 from perception.deproject import HeightMapper, intersect_plane_z
 from perception.geometry import HEEL, INSIDE, OUTSIDE, TOE, TOPLINE, VISIBILITY_THRESHOLD, classify_state, grasp_yaw, \
-    left_of_heading, top_roll
+    top_roll
 from perception.detect import mask_in_bbox
 from perception.pipeline import KeypointModel, local_height
 from perception.network import update_weights_extra
@@ -206,19 +207,20 @@ def _yaw_roll(kp: NDArray[np.float64], heights: NDArray[np.float64], s: Keypoint
     pts = intersect_plane_z(kp, mapper.table_z + np.nan_to_num(hs, nan=0.0), mapper.intrinsics,
                             mapper.world_T_camera)
     yaw = math.degrees(grasp_yaw(pts[HEEL], pts[TOE]))
-    # roll: surface heights 60 % of the way in from each side keypoint (edges and the rim are unreliable)
-    mid = (kp[TOE] + kp[HEEL]) / 2
-    probes = [kp[i] + 0.6 * (mid - kp[i]) for i in (OUTSIDE, INSIDE)]
-    ph = [local_height(heights, mask, p, radius=3) for p in probes]
-    if not all(np.isfinite(ph)):
+    # roll: samples of the upper's surface along the line between the side keypoints (15-85 % of the
+    # way), the lowest 40 % (the collar opening) left out, then the robust slope of eq. top_roll
+    line = kp[OUTSIDE][None] + np.linspace(0.15, 0.85, 15)[:, None] * (kp[INSIDE] - kp[OUTSIDE])[None]
+    hh = np.array([local_height(heights, mask, p, radius=2) for p in line])
+    ok = np.isfinite(hh)
+    if ok.sum() < 6:
         return yaw, None
-    pp = intersect_plane_z(np.array(probes), mapper.table_z + np.array(ph), mapper.intrinsics, mapper.world_T_camera)
-    dist = float(np.linalg.norm(pp[0, :2] - pp[1, :2]))
-    if dist <= 1e-4:
+    keep = ok & (hh >= np.percentile(hh[ok], 40))
+    pp = intersect_plane_z(line[keep], mapper.table_z + hh[keep], mapper.intrinsics, mapper.world_T_camera)
+    left = np.array([-math.sin(math.radians(yaw)), math.cos(math.radians(yaw))])
+    try:
+        return yaw, math.degrees(top_roll(pp[:, :2] @ left, hh[keep]))
+    except ValueError:
         return yaw, None
-    out_left = left_of_heading(pp[0], pts[HEEL], pts[TOE])
-    left_h, right_h = (ph[0], ph[1]) if out_left else (ph[1], ph[0])
-    return yaw, math.degrees(top_roll(left_h, right_h, dist))
 
 
 def evaluate_dataset(data: str | Path, weights: str | Path | None = None,

@@ -78,19 +78,22 @@ def section_size(points_xy: NDArray[np.float64], heights: NDArray[np.float64], y
     return float(hi - lo), float(np.percentile(h, 98.0))
 
 
-def top_roll(left_height: float, right_height: float, distance: float) -> float:
-    """Roll (rad) of a shoe near the top state from the surface heights at its two side keypoints.
+def top_roll(across: NDArray[np.float64], heights: NDArray[np.float64], min_separation: float = 0.01) -> float:
+    """Roll (rad) of a shoe near the top state: the slope of its upper's surface heights across it.
 
-    ``left_height`` is measured at the side keypoint on the +Y side (left of heel->toe), so a positive
-    roll raises +Y, matching a rotation about +X.
+    ``across``: positions (m) of surface samples on the line between the side keypoints, measured to
+    the left of heel->toe (+Y of the shoe), ``heights`` their heights; a positive roll raises +Y, as
+    a rotation about +X does. The slope is the median of the pairwise slopes (Theil-Sen) of samples
+    at least ``min_separation`` apart: the samples that land in the collar opening or on a curved
+    flank are outvoted, where a two-point difference would take them at face value.
     """
-    if distance <= 0:
-        raise ValueError("top_roll: the side keypoints coincide")
-    return math.atan2(left_height - right_height, distance)
-
-
-def left_of_heading(point: NDArray[np.float64], heel: NDArray[np.float64], toe: NDArray[np.float64]) -> bool:
-    """Whether ``point`` lies on the +Y side (left) of the heel->toe line, in the xy plane."""
-    d = np.asarray(toe, float)[:2] - np.asarray(heel, float)[:2]
-    p = np.asarray(point, float)[:2] - np.asarray(heel, float)[:2]
-    return bool(d[0] * p[1] - d[1] * p[0] > 0)
+    x = np.asarray(across, float).reshape(-1)
+    z = np.asarray(heights, float).reshape(-1)
+    if x.shape != z.shape:
+        raise ValueError(f"top_roll: {x.size} positions but {z.size} heights")
+    i, j = np.triu_indices(x.size, 1)
+    dx = x[j] - x[i]
+    far = np.abs(dx) >= min_separation
+    if not far.any():
+        raise ValueError(f"top_roll: no two samples {min_separation * 1000:.0f} mm apart across the shoe")
+    return math.atan(float(np.median((z[j] - z[i])[far] / dx[far])))

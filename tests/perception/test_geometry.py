@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hal.scene import ShoeState, VisibleSide
-from perception.geometry import classify_state, grasp_yaw, left_of_heading, section_size, shoe_position, top_roll
+from perception.geometry import classify_state, grasp_yaw, section_size, shoe_position, top_roll
 
 # order: toe, heel, topline, outside, inside
 
@@ -67,8 +67,15 @@ def test_section_size_of_a_box_shaped_cloud() -> None:
         section_size(world[:3], heights[:3], yaw)
 
 
-def test_roll_sign_and_side() -> None:
-    heel, toe = np.array([0.0, 0.0]), np.array([1.0, 0.0])
-    assert left_of_heading(np.array([0.5, 0.1]), heel, toe)
-    assert not left_of_heading(np.array([0.5, -0.1]), heel, toe)
-    assert math.degrees(top_roll(0.06, 0.05, 0.1)) == pytest.approx(math.degrees(math.atan(0.1)))
+def test_roll_is_the_robust_slope_across_the_shoe() -> None:
+    # a shoe rolled 3 deg (its +Y side up) on a domed upper with a collar dip: the two-point
+    # difference is thrown by the dip, the pairwise-median slope is not
+    across = np.linspace(-0.04, 0.04, 15)
+    heights = 0.09 - 8.0 * across ** 2 + math.tan(math.radians(3.0)) * across
+    heights[9] -= 0.03  # one sample in the collar opening
+    assert math.degrees(top_roll(across, heights)) == pytest.approx(3.0, abs=0.6)
+    assert math.degrees(top_roll(across, heights[::-1])) == pytest.approx(-3.0, abs=0.6)  # -Y side up
+    with pytest.raises(ValueError, match="no two samples"):
+        top_roll(np.array([0.0, 0.005]), np.array([0.1, 0.1]))
+    with pytest.raises(ValueError, match="2 positions but 3 heights"):
+        top_roll(np.zeros(2), np.zeros(3))
