@@ -78,6 +78,7 @@ def evaluate(dataset: CocoDataset, model: KeypointModel,
     roll_err: list[float] = []
     per_type: dict[str, list[bool]] = {}
     confidences: list[NDArray[np.float64]] = []
+    keypoints: list[NDArray[np.float64]] = []
     gt_sides: list[VisibleSide | None] = []
     gt_visible: list[tuple[bool, ...]] = []
     first_crop: NDArray[np.uint8] | None = None
@@ -99,11 +100,12 @@ def evaluate(dataset: CocoDataset, model: KeypointModel,
             vis = np.array(s.visible)
             if scale > 0 and vis.any():
                 kp_err.extend((np.linalg.norm(kp[vis] - gt[vis], axis=1) / scale).tolist())
-            state, side, _ = classify_state(c, threshold)
+            state, side, _ = classify_state(c, threshold, kp)
             g_state, g_side = _gt_state(s)
             pred_states.append(state)
             gt_states.append(g_state)
             confidences.append(np.asarray(c, float))
+            keypoints.append(kp)
             gt_sides.append(g_side)
             gt_visible.append(s.visible)
             per_type.setdefault(str(s.attributes.get("shoe_type", "?")), []).append(state == g_state)
@@ -137,12 +139,13 @@ def evaluate(dataset: CocoDataset, model: KeypointModel,
         "state_accuracy_by_type": {k: float(np.mean(v)) for k, v in sorted(per_type.items())},
         "n_shoes": len(gt_states), "n_top": sum(g is ShoeState.TOP for g in gt_states),
         "threshold": threshold, "paper": PAPER,
-        "_confidences": confidences, "_gt": list(zip(gt_states, gt_sides, strict=True)), "_visible": gt_visible,
+        "_confidences": confidences, "_keypoints": keypoints, "_gt": list(zip(gt_states, gt_sides, strict=True)), "_visible": gt_visible,
     }
 
 
 def best_threshold(confidences: list[NDArray[np.float64]], truth: list[tuple[ShoeState, VisibleSide | None]],
-                   visible: list[tuple[bool, ...]], rounds: int = 3, candidates: int = 48) -> tuple[list[float], float]:
+                   visible: list[tuple[bool, ...]], rounds: int = 3, candidates: int = 48,
+                   keypoints: list[NDArray[np.float64]] | None = None) -> tuple[list[float], float]:
     """Per-keypoint visibility thresholds and the share of shoes whose state and visible side then come
     out right.
 
@@ -167,7 +170,9 @@ def best_threshold(confidences: list[NDArray[np.float64]], truth: list[tuple[Sho
 
     def accuracy(thr: list[float]) -> float:
         t = np.array(thr)
-        return float(np.mean([classify_state(c, t)[:2] == g for c, g in zip(confidences, truth, strict=True)]))
+        kps = keypoints if keypoints is not None else [None] * len(confidences)
+        return float(np.mean([classify_state(c, t, k)[:2] == g
+                              for c, g, k in zip(confidences, truth, kps, strict=True)]))
 
     best = accuracy(thresholds)
     for _ in range(rounds):
@@ -189,7 +194,8 @@ def best_threshold(confidences: list[NDArray[np.float64]], truth: list[tuple[Sho
 def calibrate(data: str | Path, weights: str | Path) -> dict[str, Any]:
     """Choose the visibility threshold on a held-out labelled set and store it in the weights file."""
     report = evaluate(load_coco(data), KeypointModel(weights), VISIBILITY_THRESHOLD)
-    threshold, accuracy = best_threshold(report["_confidences"], report["_gt"], report["_visible"])
+    threshold, accuracy = best_threshold(report["_confidences"], report["_gt"], report["_visible"],
+                                         keypoints=report["_keypoints"])
     update_weights_extra(weights, threshold=threshold, threshold_data=str(data), threshold_accuracy=accuracy)
     return {"threshold": threshold, "state_and_side_accuracy": accuracy}
 

@@ -24,27 +24,54 @@ TOE, HEEL, TOPLINE, OUTSIDE, INSIDE = (KEYPOINT_NAMES.index(n) for n in
                                        ("toe", "heel", "topline", "outside", "inside"))
 
 
+SIDE_SEPARATION = 0.15
+"""Outside-inside distance over toe-heel distance below which the two side keypoints are one spot.
+
+Seen from above, a shoe on its sole (top) or on its upper (bottom) shows its outside and inside
+keypoints on opposite flanks, about 0.35 of its length apart; a shoe on its side shows one face,
+and both maps peak at its centre (the hidden one weaker). On held-out renders the two groups lie at
+0.31-0.39 and 0.007-0.06 (10th-90th percentile)."""
+
+
 def classify_state(confidence: NDArray[np.float64] | tuple[float, ...],
                    threshold: float | tuple[float, ...] | NDArray[np.float64] = VISIBILITY_THRESHOLD,
+                   keypoints: NDArray[np.float64] | None = None,
                    ) -> tuple[ShoeState, VisibleSide | None, tuple[bool, ...]]:
     """Eq. s1 on keypoint confidences (KEYPOINT_NAMES order): state, visible side, visibility flags.
 
     ``threshold`` is one value for all keypoints or one per keypoint (calibrated heat maps differ in
     their typical peak height); the least confident hidden keypoint is the one furthest below its own
     threshold (smallest confidence / threshold).
+
+    With the predicted ``keypoints`` (5 x 2, any frame that keeps ratios: pixels or metres), where
+    they are decides whether the outside and inside points are both seen: two peaks on one spot
+    (:data:`SIDE_SEPARATION`) cannot both be keypoints that lie on opposite flanks, so only the
+    stronger (relative to its threshold) is visible; two peaks apart are both visible. Their
+    confidences overlap far more than their positions do (a medial face lights the outside map too).
     """
     conf = np.asarray(confidence, float).reshape(-1)
     if conf.shape != (len(KEYPOINT_NAMES),):
         raise ValueError(f"confidence: expected {len(KEYPOINT_NAMES)} values, got {conf.shape}")
     thr = np.broadcast_to(np.asarray(threshold, float), conf.shape)
-    visible = tuple(bool(c >= t) for c, t in zip(conf, thr, strict=True))
-    hidden = [i for i in (TOPLINE, OUTSIDE, INSIDE) if not visible[i]]
+    visible = [bool(c >= t) for c, t in zip(conf, thr, strict=True)]
+    relative = conf / np.maximum(thr, 1e-9)
+    if keypoints is not None:
+        kp = np.asarray(keypoints, float).reshape(len(KEYPOINT_NAMES), -1)[:, :2]
+        length = float(np.linalg.norm(kp[TOE] - kp[HEEL]))
+        if length > 0:
+            if float(np.linalg.norm(kp[OUTSIDE] - kp[INSIDE])) / length < SIDE_SEPARATION:
+                outside_up = bool(relative[OUTSIDE] >= relative[INSIDE])
+                visible[OUTSIDE], visible[INSIDE] = outside_up, not outside_up
+                return ShoeState.SIDE, VisibleSide.OUTSIDE if outside_up else VisibleSide.INSIDE, tuple(visible)
+            visible[OUTSIDE] = visible[INSIDE] = True
+    flags = tuple(visible)
+    hidden = [i for i in (TOPLINE, OUTSIDE, INSIDE) if not flags[i]]
     if not hidden:
-        return ShoeState.TOP, None, visible
-    weakest = min(hidden, key=lambda i: conf[i] / max(thr[i], 1e-9))
+        return ShoeState.TOP, None, flags
+    weakest = min(hidden, key=lambda i: relative[i])
     if weakest == TOPLINE:
-        return ShoeState.BOTTOM, None, visible
-    return ShoeState.SIDE, VisibleSide.OUTSIDE if weakest == INSIDE else VisibleSide.INSIDE, visible
+        return ShoeState.BOTTOM, None, flags
+    return ShoeState.SIDE, VisibleSide.OUTSIDE if weakest == INSIDE else VisibleSide.INSIDE, flags
 
 
 def grasp_yaw(heel_xy: NDArray[np.float64], toe_xy: NDArray[np.float64],

@@ -164,7 +164,7 @@ class Perceiver:
 
     def _shoe(self, det: ShoeDetection, kp_px: NDArray[np.float64], conf: NDArray[np.float64],
               heights: NDArray[np.float64], problems: list[str]) -> PerceivedShoe | None:
-        state, side, visible = classify_state(conf, self.threshold)
+        state, side, visible = classify_state(conf, self.threshold, kp_px)
         if not (visible[TOE] and visible[HEEL]):
             problems.append(f"shoe at pixels {det.bbox}: toe or heel not found (confidence toe {conf[TOE]:.2f}, "
                             f"heel {conf[HEEL]:.2f}); no pose given")

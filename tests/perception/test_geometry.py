@@ -32,6 +32,27 @@ def test_threshold_moves_the_decision() -> None:
     assert classify_state(conf, 0.4)[0] is ShoeState.TOP
 
 
+# toe, heel, topline, outside, inside in pixels of a shoe 200 px long
+APART = np.array([[200, 100], [0, 100], [60, 100], [100, 135], [100, 65]])  # on opposite flanks
+ONE_SPOT = np.array([[200, 100], [0, 100], [60, 80], [100, 102], [103, 100]])  # both at the face centre
+
+
+@pytest.mark.parametrize(("conf", "kp", "state", "side"), [
+    # both side maps fire strongly on one face: only one can be a keypoint, the stronger one
+    ((0.9, 0.9, 0.8, 0.6, 0.7), ONE_SPOT, ShoeState.SIDE, VisibleSide.INSIDE),
+    ((0.9, 0.9, 0.8, 0.7, 0.6), ONE_SPOT, ShoeState.SIDE, VisibleSide.OUTSIDE),
+    # one side map weak but the peaks on opposite flanks: both seen, the topline decides
+    ((0.9, 0.9, 0.8, 0.3, 0.7), APART, ShoeState.TOP, None),
+    ((0.9, 0.9, 0.2, 0.1, 0.7), APART, ShoeState.BOTTOM, None),
+])
+def test_where_the_side_peaks_lie_decides_whether_both_are_seen(conf: tuple[float, ...], kp: np.ndarray,
+                                                                 state: ShoeState, side: VisibleSide | None) -> None:
+    assert classify_state(conf, 0.5)[:2] != (state, side)  # confidences alone get these wrong
+    got_state, got_side, visible = classify_state(conf, 0.5, kp)
+    assert (got_state, got_side) == (state, side)
+    assert visible[3] != visible[4] if state is ShoeState.SIDE else visible[3] and visible[4]
+
+
 def test_state_rule_rejects_wrong_length() -> None:
     with pytest.raises(ValueError, match="5 values"):
         classify_state((0.9, 0.9))

@@ -49,7 +49,7 @@ def test_a_pair_and_the_box(perceiver: Perceiver) -> None:
     for truth in PAIR:
         got = min(result.shoes, key=lambda s: np.linalg.norm(s.position[:2] - truth.pose.position[:2]))
         assert np.linalg.norm(got.position[:2] - np.array(truth.pose.position[:2])) < 0.045
-        # state is not asserted per shoe: the shipped weights get 81 % of states right (docs/perception.md)
+        # state is not asserted per shoe here (test_shipped_weights_meet_a_floor... pins it on 24 shoes)
         yaw = np.arctan2(truth.pose.x_axis[1], truth.pose.x_axis[0])
         assert abs(np.cos(got.yaw - yaw) - 1.0) < 1 - np.cos(np.radians(8))
         assert abs(got.length - truth.size.length) < 0.03
@@ -127,14 +127,13 @@ def test_wrong_frame_size(perceiver: Perceiver) -> None:
 
 
 def test_shipped_weights_meet_a_floor_on_held_out_frames() -> None:
-    # floors just below what the shipped weights reach on these 12 frames (24 shoes: state accuracy
-    # 0.92, precision top 1.0 / side 0.87 / bottom 1.0, inside/outside 1.0, keypoint error 0.022,
-    # yaw 1.5 deg; on 100 frames they are lower, docs/perception.md), so a broken crop, decode,
-    # renderer or weights file, or weights that got worse, fail here
+    # the floor (state precision above 0.9) on 12 held-out frames (24 shoes), where the
+    # shipped weights get every state and visible side right, keypoint error 0.022, yaw 1.5 deg;
+    # a broken crop, decode, state rule, renderer or weights file, or weights that got worse, fail here
     report = evaluate_synthetic(12, seed=4242)
-    assert report["state_accuracy"] > 0.85
+    assert report["state_accuracy"] > 0.9
     precision = report["state_precision"]
-    assert all(precision[s] is not None and precision[s] > 0.8 for s in ("top", "side", "bottom")), precision
+    assert all(precision[s] is not None and precision[s] > 0.9 for s in ("top", "side", "bottom")), precision
     assert report["visible_side_accuracy"] > 0.9
     assert report["yaw_error_deg"] < 2.5
     assert report["keypoint_error"] < 0.03
