@@ -31,8 +31,9 @@ __all__ = ["PAIR_TIMEOUT_S", "STAGES", "PairHooks", "add_parser", "pack_pair", "
 
 DEFAULT_PERCEPTION = "oracle"
 """Perception when ``--perception`` is not given (see ``PERCEPTION_NOTE``)."""
-PERCEPTION_NOTE = ("oracle = the simulator's ground truth keypoints; --perception keypointnet runs the shipped "
-                   "KeypointNet weights, which are not yet good enough to pack reliably (docs/perception.md)")
+PERCEPTION_NOTE = ("oracle = the simulator's ground truth keypoints; --perception keypointnet runs the camera "
+                   "pipeline (depth detection + the shipped KeypointNet), which does not pack reliably yet: the "
+                   "depth detector takes a packed pair for one object (docs/perception.md)")
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
