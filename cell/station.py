@@ -137,12 +137,6 @@ def planner_params(params: PackParams) -> PlannerParams:
     )
 
 
-def topple_side_params(params: PackParams) -> ToppleParams:
-    """What the skill backend gives topple_side for a tree's parameters (scripts/bench_skills.py measures
-    through it); the calibration follows from its ``side_rotation`` in :func:`skills.topple.side_defaults`."""
-    return planner_params(params).topple_side
-
-
 def _home_plan(q: NDArray[np.float64], robot: RobotDescription, speed_scale: float) -> MotionPlan:
     segment = joint_move_segment(q, np.array(HOME_Q), robot.limits, speed_scale)
     return MotionPlan("go_home", (ArmMotion(segment, "back to home"),), "arm at home", segment.duration)

@@ -7,7 +7,7 @@ Planning is timed on oracle perceptions of scenes from hal.sim's CellWorld reset
 area, seeded); the arm starts at HOME_Q. ``--sim-matrix N`` also executes every skill N times per shoe type in
 the simulated cell and prints how often the physics produced the expected state (the calibration table of
 docs/skills.md). topple_side gets what the product commands: the shoe type's tree file's ``side_topple``
-through the station's skill backend (cell.station.topple_side_params; ``auto`` where a type has no tree
+through the station's skill backend (cell.station.planner_params; ``auto`` where a type has no tree
 file), unless ``--side-topple`` names another; the output says which calibration was commanded.
 """
 
@@ -27,7 +27,7 @@ from hal.scene import ShoeState, VisibleSide
 from hal.sim.catalogue import load_box, load_shoe
 from hal.sim.world import CellWorld
 from perception.oracle import oracle_perception
-from cell.station import topple_side_params
+from cell.station import planner_params
 from perception.types import PerceivedShoe
 from skills.contact_place import plan_contact_place
 from skills.params import TOP_TOPPLE, ContactPlaceParams, PickPlaceParams, PushParams, SideRotation, ToppleParams
@@ -53,7 +53,7 @@ def product_side_topple(shoe_type: str, speed: float, choice: str | None) -> tup
         return ToppleParams(speed_scale=speed, side_rotation=rotation), f"side_topple {rotation} ({source})"
     params = tree.params if choice is None else tree.params.replace(side_topple=choice)
     source = "--side-topple, not the product's" if choice else f"trees/data/{tree.path.name}, as the product"
-    return topple_side_params(params), f"side_topple {params.side_topple} ({source})"
+    return planner_params(params).topple_side, f"side_topple {params.side_topple} ({source})"
 
 
 def commanded(plan: MotionPlan) -> str:

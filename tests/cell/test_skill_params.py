@@ -13,7 +13,7 @@ import pytest
 
 from behaviours import decisions
 from behaviours.world_model import PackParams
-from cell.station import DirectStation, planner_params, topple_side_params
+from cell.station import DirectStation, planner_params
 from hal.scene import ShoeState, VisibleSide
 from perception.types import Perception
 from skills.params import SideRotation
@@ -56,7 +56,6 @@ def test_planner_params_gives_every_planner_the_trees_speed_and_the_grasps_its_p
     assert (given.pick_place.grip_pressure, given.contact_place.grip_pressure) == (0.6, 0.6)
     assert given.contact_place.offset_m == 0.02
     assert given.topple_side.side_rotation is SideRotation.SLENDER
-    assert topple_side_params(params) == given.topple_side
 
 
 def test_push_plan_takes_longer_at_half_speed(station: DirectStation) -> None:
