@@ -21,7 +21,7 @@ import numpy as np
 
 from behaviours.world_model import PackParams, ReorientChoice
 from hal.scene import ShoeState, VisibleSide
-from perception.types import Perception
+from perception.types import KEYPOINT_NAMES, Perception
 
 PUSH = "push"
 TOPPLE_SIDE = "topple_side"
@@ -48,6 +48,8 @@ class ShoeView:
     index: int = 0
     box_distance: float = 0.0
     xy: tuple[float, float] = (0.0, 0.0)
+    outward: tuple[float, float] | None = None
+    """Unit direction on the table from its inside keypoint to its outside one (None if unknown)."""
 
     @property
     def key(self) -> str:
@@ -97,7 +99,7 @@ def situation_from(perception: Perception) -> Situation:
         pos = np.asarray(getattr(shoe, "position"))[:2]
         dist = 0.0 if center is None else float(np.linalg.norm(pos - center))
         return ShoeView(ShoeState(getattr(shoe, "state")), getattr(shoe, "visible_side"), in_box, i, dist,
-                        (float(pos[0]), float(pos[1])))
+                        (float(pos[0]), float(pos[1])), _outward(shoe))
 
     return Situation(tuple(view(i, s, False) for i, s in enumerate(perception.shoes)),
                      tuple(view(i, s, True) for i, s in enumerate(perception.shoes_in_box)))
@@ -196,11 +198,44 @@ def _partner(sit: Situation, shoe: ShoeView) -> ShoeView | None:
 
 
 def _side_to_pair_with(sit: Situation, shoe: ShoeView, params: PackParams) -> VisibleSide:
-    """The visible side ``shoe`` must end with: opposite its partner's when the partner lies on its side."""
+    """The visible side ``shoe`` must end with: opposite its partner's when the partner lies on its side;
+    otherwise the one that rolls it away from its partner (:func:`_rolling_away`)."""
     partner = _partner(sit, shoe)
     if partner is not None and partner.state is ShoeState.SIDE and partner.visible_side is not None:
         return partner.visible_side.opposite()
-    return params.preferred_side
+    return _rolling_away(shoe, partner, params.preferred_side)
+
+
+ROLL_AWAY_COS = 0.3
+"""Below this (|cos| of the roll against the line to the partner) either way is as good: keep the preferred side."""
+
+
+def _rolling_away(shoe: ShoeView, partner: ShoeView | None, preferred: VisibleSide) -> VisibleSide:
+    """The side to end visible when either will do: the one whose push or topple rolls the shoe away from
+    its partner. A push or topple rolls the shoe towards the face that lands on the table, the opposite
+    of the side left visible; rolled towards its partner a shoe can come to rest against or on it, one
+    blob to the camera, with no way to part them."""
+    if partner is None or shoe.outward is None:
+        return preferred
+    to_partner = np.array(partner.xy) - np.array(shoe.xy)
+    norm = float(np.linalg.norm(to_partner))
+    if norm < 1e-6:
+        return preferred
+    # leaving OUTSIDE visible rolls towards the inside face: along -outward
+    cos_outside = float(-np.array(shoe.outward) @ to_partner) / norm
+    if abs(cos_outside) < ROLL_AWAY_COS:
+        return preferred
+    return VisibleSide.INSIDE if cos_outside > 0 else VisibleSide.OUTSIDE
+
+
+def _outward(shoe: object) -> tuple[float, float] | None:
+    keypoints = getattr(shoe, "keypoints", None)
+    if keypoints is None:
+        return None
+    kp = np.asarray(keypoints, float)
+    d = kp[KEYPOINT_NAMES.index("outside"), :2] - kp[KEYPOINT_NAMES.index("inside"), :2]
+    norm = float(np.linalg.norm(d))
+    return (float(d[0] / norm), float(d[1] / norm)) if norm > 1e-6 and np.all(np.isfinite(d)) else None
 
 
 def step_for(skill: str, sit: Situation, params: PackParams,

@@ -243,6 +243,7 @@ class DirectStation:
     control: LocalWorldControl
     camera: Any = None
     description: str = "in-process simulated station (direct device calls, no zenoh), perception oracle"
+    perception_mode: str = "oracle"
 
     @classmethod
     def create(cls, shoe: str, box: str, seed: int = 0, noise_m: float = 0.0,
@@ -257,7 +258,8 @@ class DirectStation:
                                     keypoint_perception(station.camera, StationConfig(simulated=True, weights=weights)))
         return cls(world, station, source, StationSkills(station.arm, station.gripper, station.robot),
                    DeviceHealth(station.arm, devices), LocalWorldControl(world), station.camera,
-                   "in-process simulated station (direct device calls, no zenoh), perception " + perception)
+                   "in-process simulated station (direct device calls, no zenoh), perception " + perception,
+                   perception)
 
     @property
     def local_world(self) -> CellWorld:

@@ -220,11 +220,14 @@ def default_camera_pose() -> NDArray[np.float64]:
     """world_T_camera of the D415 above the table, looking straight down.
 
     Optical frame: z along the view (world -z), image x to the right = world +y, image y down =
-    world +x. At 0.95 m above the table a 640x480 D415 sees about 1.2 m (y) x 0.9 m (x).
+    world +x. At 1.0 m above the table a 640x480 D415 sees 1.04 m (y) x 0.78 m (x) of it: the shoe
+    area with a roll's margin on every side (a push or topple moves a shoe about 10 cm; at 0.95 m and
+    5 cm further along +x, 13 % of the simulated pairs ended with a shoe partly out of view), and the
+    box.
     """
     t = np.eye(4)
     t[:3, :3] = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-    t[:3, 3] = (0.55, -0.03, 0.95)
+    t[:3, 3] = (0.50, -0.05, 1.00)
     return t
 
 

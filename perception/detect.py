@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hal.messages import CameraIntrinsics, RgbdFrame
-from perception.box import box_corners
+from perception.box import box_corners, box_from_rim_corners
 from perception.deproject import intersect_plane_z, project
 
 
@@ -63,6 +63,34 @@ def mask_in_bbox(heights: NDArray[np.float64], bbox: tuple[float, float, float, 
     return out
 
 
+def _iou(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> float:
+    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = a[2] * a[3] + b[2] * b[3] - inter
+    return inter / union if union > 0 else 0.0
+
+
+def masks_for_labels(detector: Detector, frame: RgbdFrame, heights: NDArray[np.float64],
+                     bboxes: list[tuple[float, float, float, float]],
+                     min_iou: float = 0.3) -> list[NDArray[np.bool_]]:
+    """Each labelled shoe's mask as inference will see it: the detection that best overlaps its bbox.
+
+    Training and evaluation crop a shoe where the detector would (half of a packed pair, a shoe
+    without the box it leans on); a label no detection matches, or whose detection also covers
+    another labelled shoe, falls back to :func:`mask_in_bbox`.
+    """
+    found = detector.detect(frame, heights).shoes
+    iou = np.array([[_iou(bbox, d.bbox) for d in found] for bbox in bboxes]).reshape(len(bboxes), len(found))
+    masks = []
+    for i, bbox in enumerate(bboxes):
+        best = int(np.argmax(iou[i])) if len(found) else -1
+        # one shoe's detection only: a blob over two labelled shoes (touching on the table) is neither
+        alone = best >= 0 and iou[i, best] >= min_iou and int((iou[:, best] >= min_iou).sum()) == 1
+        masks.append(found[best].mask if alone else mask_in_bbox(heights, bbox))
+    return masks
+
+
 @dataclass(frozen=True)
 class ShoeDetection:
     """A shoe-sized region: bbox (x, y, w, h) pixels, its mask (full frame), whether it is in the box."""
@@ -95,9 +123,23 @@ class Detector(Protocol):
         """Box and shoes of a frame, given per-pixel heights above the table (m, NaN = no depth)."""
 
 
+RIM_BAND_M = 0.012
+"""Half-width of the height band the rim is traced in: depth noise on the rim, not a shoe beside it."""
+
+
 @dataclass
 class DepthDetector:
-    """Segments objects standing above the table plane; sizes in metres are converted with the camera."""
+    """Segments objects standing above the table plane; sizes in metres are converted with the camera.
+
+    Objects touching each other are one raised blob, and two cases of that are routine in packing:
+    a shoe leaning on the box (pushed or toppled against it, or dropped onto its rim), and the
+    packed pair, whose shoes nest inside the box. A shoe leaning on the box is told from the box by
+    thickness: the walls, rim and inner faces seen in perspective, are thinner than ``wall_width``
+    and every shoe is thicker, so an opening of that width keeps the shoe and drops the walls. The
+    packed pair is split on the box's long centre line, which the placement puts between the two
+    shoes, when no shoe is left on the table, the box holds one blob and that blob lies on both
+    sides of the line (``pair_balance``).
+    """
 
     intrinsics: CameraIntrinsics
     world_T_camera: NDArray[np.float64]
@@ -105,6 +147,14 @@ class DepthDetector:
     min_height: float = 0.012
     shoe_area_m2: tuple[float, float] = (0.004, 0.06)
     box_min_side: float = 0.18
+    wall_width: float = 0.06
+    """Wider than a box wall looks from above (rim and inner face: about 5 cm at the far side of the
+    default box), narrower than any shoe lies (7 cm and more across)."""
+    expected_shoes: int = 2
+    pair_balance: float = 0.3
+    """Least share of the box's one blob on each side of its centre line for it to be both shoes when
+    no shoe is left on the table (a packed pair: 0.36-0.50 on packing frames; one shoe at its
+    trisection point: a quarter, at most 0.47, so the balance alone would not do)."""
 
     def _px_per_m2(self, height: float) -> float:
         dist = float(self.world_T_camera[2, 3] - self.table_z - height)
@@ -118,38 +168,53 @@ class DepthDetector:
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        kh, kw = mask.shape
         px_m2 = self._px_per_m2(0.06)
         comps = sorted(range(1, n), key=lambda i: -stats[i, cv2.CC_STAT_AREA])
-        box_label = self._find_box(labels, stats, comps, h, out)
-        interior = self._box_interior(out.box, mask.shape) if out.box is not None else None
+        box_label, leaning = self._find_box(labels, stats, comps, h, out)
         box_region = np.zeros(mask.shape, np.uint8)
         if out.box is not None:
             cv2.fillPoly(box_region, [out.box.contour.astype(np.int32)], 1)
-        for i in comps:
-            if i == box_label:
-                continue
-            if box_region[labels == i].mean() > 0.5:
+        objects = [labels == i for i in comps if i != box_label]
+        if leaning is not None:  # shoes grown onto the box: the thick parts of its blob
+            n3, lab3 = cv2.connectedComponents(leaning.astype(np.uint8), connectivity=8)
+            objects += [lab3 == j for j in range(1, n3)]
+        for comp in objects:
+            if box_region[comp].mean() > 0.5:
                 continue  # lies inside the box: found below among the shoes in the box
-            area = stats[i, cv2.CC_STAT_AREA] / px_m2
+            area = comp.sum() / px_m2
             if area < self.shoe_area_m2[0] * 0.25:
                 continue  # specks: noise, not objects
-            comp = labels == i
-            self._add_shoe(comp, stats[i], False, area, out, kw, kh)
-        if interior is not None:
+            self._add_shoe(comp, False, area, out)
+        if out.box is not None:
+            interior = self._box_interior(out.box, mask.shape)
             inside = ((h > self.min_height + 0.008) & interior).astype(np.uint8)
             inside = cv2.morphologyEx(inside, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
             n2, lab2, st2, _ = cv2.connectedComponentsWithStats(inside, connectivity=8)
-            for j in range(1, n2):
-                area = st2[j, cv2.CC_STAT_AREA] / px_m2
-                if area < self.shoe_area_m2[0] * 0.5:
-                    continue
-                self._add_shoe(lab2 == j, st2[j], True, area, out, kw, kh)
+            blobs = [lab2 == j for j in range(1, n2)
+                     if st2[j, cv2.CC_STAT_AREA] / px_m2 >= self.shoe_area_m2[0] * 0.5 and self._shoe_thick(lab2 == j)]
+            if len(blobs) == 1 and len(out.shoes) + 1 < self.expected_shoes:  # the whole pair is in the box
+                blobs = self._split_pair(blobs[0], h, out.box)
+            for blob in blobs:
+                self._add_shoe(blob, True, blob.sum() / px_m2, out)
         return out
 
-    def _add_shoe(self, comp: NDArray[np.bool_], stat: NDArray[np.int32], in_box: bool, area_m2: float,
-                  out: Detections, kw: int, kh: int) -> None:
-        x, y, w, hh = (int(v) for v in stat[:4])
+    def _shoe_thick(self, blob: NDArray[np.bool_]) -> bool:
+        """Whether some part of the blob is as wide as a shoe lies (a sliver of a shoe leaning over the rim
+        into the box, or of a wall, is not)."""
+        x, y, w, h = cv2.boundingRect(blob.astype(np.uint8))
+        disk = self._wall_disk()
+        if min(w, h) < disk.shape[0]:
+            return False
+        return bool(cv2.erode(blob[y:y + h, x:x + w].astype(np.uint8), disk).any())
+
+    def _wall_disk(self) -> NDArray[np.uint8]:
+        """A disk ``wall_width`` across, in pixels at shoe height: it fits in any shoe, in no wall."""
+        side_px = int(self.wall_width * np.sqrt(self._px_per_m2(0.06))) | 1
+        return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side_px, side_px))
+
+    def _add_shoe(self, comp: NDArray[np.bool_], in_box: bool, area_m2: float, out: Detections) -> None:
+        kh, kw = comp.shape
+        x, y, w, hh = cv2.boundingRect(comp.astype(np.uint8))
         touches = x <= 1 or y <= 1 or x + w >= kw - 1 or y + hh >= kh - 1
         where = "in the box" if in_box else "on the table"
         if area_m2 > self.shoe_area_m2[1]:
@@ -163,31 +228,77 @@ class DepthDetector:
         out.shoes.append(ShoeDetection((x, y, w, hh), comp, in_box, touches))
 
     def _find_box(self, labels: NDArray[np.int32], stats: NDArray[np.int32], comps: list[int],
-                  h: NDArray[np.float64], out: Detections) -> int:
+                  h: NDArray[np.float64], out: Detections) -> tuple[int, NDArray[np.bool_] | None]:
+        """The box's blob label and the shoes leaning on it from outside (None without a box or shoe).
+
+        The rim height comes from the blob's thin parts (a shoe on the rim does not raise it). The rim
+        is traced in the band of that height, first over the whole blob, then, if that outline is no
+        box (a shoe as high as the rim against it), over the thin parts only.
+        """
         kh, kw = labels.shape
+        disk = self._wall_disk()
         for i in comps[:3]:
-            comp = labels == i
-            heights = h[comp]
-            rim = float(np.percentile(heights, 90))
-            ring = (comp & (h > rim - 0.02)).astype(np.uint8)
-            ring = cv2.morphologyEx(ring, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
-            contours, _ = cv2.findContours(ring, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-            if not contours:
+            bx, by, bw, bh = (int(v) for v in stats[i, :4])
+            x0, y0, x1, y1 = max(bx - 8, 0), max(by - 8, 0), min(bx + bw + 8, kw), min(by + bh + 8, kh)
+            comp = labels[y0:y1, x0:x1] == i  # the work is done in the blob's own window: it is faster
+            hs = h[y0:y1, x0:x1]
+            thick = (cv2.dilate(cv2.morphologyEx(comp.astype(np.uint8), cv2.MORPH_OPEN, disk),
+                                np.ones((9, 9), np.uint8)) > 0) & comp
+            walls = comp & ~thick
+            if walls.sum() < 50:
+                continue  # all of it is shoe-thick: a shoe, not the box
+            rim = float(np.percentile(hs[walls], 90))
+            at_rim = np.abs(hs - rim) < RIM_BAND_M
+            for source in (comp, walls):
+                ring = _ring(source & at_rim)
+                hull = _ring_hull(ring)
+                if hull is not None and self._box_shaped(hull, ring, rim):
+                    break
+            else:
                 continue
-            contour = max(contours, key=cv2.contourArea)
-            filled = cv2.contourArea(contour)
-            (_, _), (rw, rh), _ = cv2.minAreaRect(contour)
-            if filled <= 0 or rw * rh <= 0:
-                continue
-            side_m = min(rw, rh) / np.sqrt(self._px_per_m2(rim))
-            ring_fraction = float(ring.sum()) / filled
-            if side_m < self.box_min_side or filled / (rw * rh) < 0.85 or ring_fraction > 0.8:
-                continue  # not big, rectangular and hollow enough for the open box
-            x, y, w, hh = (int(v) for v in stats[i, :4])
+            leaning = _outside(thick, hull)
+            hull = hull + np.array([x0, y0], np.int32)
+            x, y, w, hh = cv2.boundingRect(hull)
             touches = x <= 1 or y <= 1 or x + w >= kw - 1 or y + hh >= kh - 1
-            out.box = BoxDetection(contour.reshape(-1, 2), box_corners(contour), rim, touches)
-            return i
-        return -1
+            out.box = BoxDetection(hull.reshape(-1, 2), box_corners(hull), rim, touches)
+            if leaning is None:
+                return i, None
+            full = np.zeros(labels.shape, bool)
+            full[y0:y1, x0:x1] = leaning
+            return i, full
+        return -1, None
+
+    def _box_shaped(self, hull: NDArray[np.int32], ring: NDArray[np.uint8], rim: float) -> bool:
+        """Big, rectangular and hollow enough for the open box."""
+        filled = cv2.contourArea(hull)
+        (_, _), (rw, rh), _ = cv2.minAreaRect(hull)
+        if filled <= 0 or rw * rh <= 0:
+            return False
+        side_m = min(rw, rh) / np.sqrt(self._px_per_m2(rim))
+        return bool(side_m >= self.box_min_side and filled / (rw * rh) >= 0.85 and ring.sum() / filled <= 0.8)
+
+    def _split_pair(self, blob: NDArray[np.bool_], h: NDArray[np.float64],
+                    box: BoxDetection) -> list[NDArray[np.bool_]]:
+        """The blob as one shoe, or as the two shoes of a packed pair on either side of the box's centre line."""
+        ys, xs = np.nonzero(blob)
+        rim = intersect_plane_z(box.corners_px, self.table_z + box.rim_height, self.intrinsics, self.world_T_camera)
+        try:
+            frame = box_from_rim_corners(rim, box.rim_height, self.table_z)
+        except ValueError:
+            return [blob]
+        pts = intersect_plane_z(np.column_stack([xs, ys]).astype(float), self.table_z + h[ys, xs], self.intrinsics,
+                                self.world_T_camera)
+        across = (pts[:, :2] - frame.center[:2]) @ frame.y_axis[:2]
+        side = across >= 0.0
+        share = min(side.mean(), 1.0 - side.mean())
+        if share < self.pair_balance:
+            return [blob]
+        parts = []
+        for keep in (side, ~side):
+            part = np.zeros(blob.shape, bool)
+            part[ys[keep], xs[keep]] = True
+            parts.append(_largest(part))
+        return parts
 
     def _box_interior(self, box: BoxDetection, shape: tuple[int, int], wall: float = 0.004,
                       margin: float = 0.008) -> NDArray[np.bool_]:
@@ -207,3 +318,41 @@ class DepthDetector:
         cv2.fillPoly(m1, [np.round(project(inner_rim, self.intrinsics, self.world_T_camera)[0]).astype(np.int32)], 1)
         cv2.fillPoly(m2, [np.round(project(floor, self.intrinsics, self.world_T_camera)[0]).astype(np.int32)], 1)
         return (m1 & m2).astype(bool)
+
+
+def _outside(thick: NDArray[np.bool_], hull: NDArray[np.int32]) -> NDArray[np.bool_] | None:
+    """The thick parts of the box's blob lying mostly outside its rim: shoes leaning on it (None if none)."""
+    rim_region = np.zeros(thick.shape, np.uint8)
+    cv2.fillPoly(rim_region, [hull.reshape(-1, 2)], 1)
+    n, lab = cv2.connectedComponents(thick.astype(np.uint8), connectivity=8)
+    out = np.zeros(thick.shape, bool)
+    for j in range(1, n):
+        part = lab == j
+        if rim_region[part].mean() < 0.5:
+            out |= part
+    return out if out.any() else None
+
+
+def _ring(pixels: NDArray[np.bool_]) -> NDArray[np.uint8]:
+    """The rim's pixels with the gaps of depth noise closed."""
+    return cv2.morphologyEx(pixels.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
+
+
+def _ring_hull(ring: NDArray[np.uint8]) -> NDArray[np.int32] | None:
+    """Convex hull of the rim's pieces (a shoe on the rim breaks it; specks under 5 % of it are left out)."""
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(ring, connectivity=8)
+    if n <= 1:
+        return None
+    big = stats[1:, cv2.CC_STAT_AREA].max()
+    keep = [j for j in range(1, n) if stats[j, cv2.CC_STAT_AREA] >= 0.05 * big]
+    ys, xs = np.nonzero(np.isin(lab, keep))
+    if len(xs) < 4:
+        return None
+    return cv2.convexHull(np.column_stack([xs, ys]).astype(np.int32))
+
+
+def _largest(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    if n <= 2:
+        return mask
+    return lab == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))

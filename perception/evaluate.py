@@ -20,6 +20,7 @@ import math
 import tempfile
 import time
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -31,10 +32,9 @@ from perception.dataset import CocoDataset, KeypointSample, load_coco
 from perception.deproject import HeightMapper, intersect_plane_z
 from perception.geometry import HEEL, INSIDE, OUTSIDE, TOE, TOPLINE, VISIBILITY_THRESHOLD, classify_state, grasp_yaw, \
     top_roll
-from perception.detect import mask_in_bbox
 from perception.pipeline import KeypointModel, local_height
 from perception.network import update_weights_extra
-from perception.train import read_frame
+from perception.train import by_image, height_mapper, read_labelled_frame
 from perception.synth import write_dataset
 
 PAPER: dict[str, Any] = {"keypoint_error": 0.01774, "state_precision": {"top": 0.9565, "side": 0.9722, "bottom": 1.0},
@@ -68,8 +68,7 @@ def evaluate(dataset: CocoDataset, model: KeypointModel,
     threshold = model.threshold if threshold is None else threshold
     if not len(dataset):
         raise ValueError(f"{dataset.root}: no labelled shoes to evaluate")
-    mapper = (HeightMapper(dataset.intrinsics, dataset.world_T_camera, dataset.table_z)
-              if dataset.intrinsics is not None and dataset.world_T_camera is not None else None)
+    mapper = height_mapper(dataset)
     kp_err: list[float] = []
     pred_states: list[ShoeState] = []
     gt_states: list[ShoeState] = []
@@ -77,17 +76,14 @@ def evaluate(dataset: CocoDataset, model: KeypointModel,
     yaw_err: list[float] = []
     roll_err: list[float] = []
     per_type: dict[str, list[bool]] = {}
+    per_place: dict[str, list[bool]] = {}
     confidences: list[NDArray[np.float64]] = []
     keypoints: list[NDArray[np.float64]] = []
     gt_sides: list[VisibleSide | None] = []
     gt_visible: list[tuple[bool, ...]] = []
     first_crop: NDArray[np.uint8] | None = None
-    by_image: dict[Path, list[KeypointSample]] = {}
-    for s in dataset:
-        by_image.setdefault(s.image_path, []).append(s)
-    for path, samples in by_image.items():
-        color, heights = read_frame(samples[0], mapper)
-        masks = [mask_in_bbox(heights, s.bbox) if heights is not None else None for s in samples]
+    for samples in by_image(dataset.samples):
+        color, heights, masks = read_labelled_frame(samples, dataset, mapper)
         mats = [shoe_crop_matrix(mk, s.bbox, model.size) for mk, s in zip(masks, samples, strict=True)]
         crops = np.stack([warp(color, m, model.size) for m in mats])
         if first_crop is None:
@@ -109,6 +105,8 @@ def evaluate(dataset: CocoDataset, model: KeypointModel,
             gt_sides.append(g_side)
             gt_visible.append(s.visible)
             per_type.setdefault(str(s.attributes.get("shoe_type", "?")), []).append(state == g_state)
+            where = "box" if s.attributes.get("in_box") else "table"
+            per_place.setdefault(where, []).append(state == g_state and (g_side is None or side == g_side))
             if g_state is ShoeState.SIDE and state is ShoeState.SIDE:
                 side_ok.append(side == g_side)
             if g_state is ShoeState.TOP and heights is not None and mapper is not None:
@@ -137,6 +135,7 @@ def evaluate(dataset: CocoDataset, model: KeypointModel,
         "state_accuracy": float(np.mean([p is g for p, g in zip(pred_states, gt_states, strict=True)])),
         "visible_side_accuracy": float(np.mean(side_ok)) if side_ok else None,
         "state_accuracy_by_type": {k: float(np.mean(v)) for k, v in sorted(per_type.items())},
+        "state_and_side_accuracy_by_place": {k: float(np.mean(v)) for k, v in sorted(per_place.items())},
         "n_shoes": len(gt_states), "n_top": sum(g is ShoeState.TOP for g in gt_states),
         "threshold": threshold, "paper": PAPER,
         "_confidences": confidences, "_keypoints": keypoints, "_gt": list(zip(gt_states, gt_sides, strict=True)), "_visible": gt_visible,
@@ -191,12 +190,19 @@ def best_threshold(confidences: list[NDArray[np.float64]], truth: list[tuple[Sho
     return thresholds, best
 
 
-def calibrate(data: str | Path, weights: str | Path) -> dict[str, Any]:
-    """Choose the visibility threshold on a held-out labelled set and store it in the weights file."""
-    report = evaluate(load_coco(data), KeypointModel(weights), VISIBILITY_THRESHOLD)
-    threshold, accuracy = best_threshold(report["_confidences"], report["_gt"], report["_visible"],
-                                         keypoints=report["_keypoints"])
-    update_weights_extra(weights, threshold=threshold, threshold_data=str(data), threshold_accuracy=accuracy)
+def calibrate(data: str | Path | Sequence[str | Path], weights: str | Path) -> dict[str, Any]:
+    """Choose the visibility threshold on held-out labelled sets (pooled) and store it in the weights file."""
+    folders = [data] if isinstance(data, (str, Path)) else list(data)
+    model = KeypointModel(weights)
+    pooled: dict[str, list[Any]] = {"_confidences": [], "_gt": [], "_visible": [], "_keypoints": []}
+    for folder in folders:
+        report = evaluate(load_coco(folder), model, VISIBILITY_THRESHOLD)
+        for key, values in pooled.items():
+            values += report[key]
+    threshold, accuracy = best_threshold(pooled["_confidences"], pooled["_gt"], pooled["_visible"],
+                                         keypoints=pooled["_keypoints"])
+    update_weights_extra(weights, threshold=threshold, threshold_data=[str(f) for f in folders],
+                         threshold_accuracy=accuracy)
     return {"threshold": threshold, "state_and_side_accuracy": accuracy}
 
 
@@ -267,5 +273,7 @@ def format_report(r: dict[str, Any]) -> str:
     lines += [f"{name:44s} {_fmt(ours):>10s} {_fmt(paper):>10s}" for name, ours, paper in rows]
     lines.append(f"state accuracy {_fmt(r['state_accuracy'])}, inside/outside accuracy "
                  f"{_fmt(r['visible_side_accuracy'])}, by type {r['state_accuracy_by_type']}")
+    by_place = ", ".join(f"{k} {v:.3f}" for k, v in r.get("state_and_side_accuracy_by_place", {}).items())
+    lines.append(f"state and visible side right, by place: {by_place}")
     lines.append(f"{r['n_shoes']} shoes ({r['n_top']} in the top state) from {r.get('data', '?')}")
     return "\n".join(lines)

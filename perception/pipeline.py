@@ -66,6 +66,19 @@ def local_height(heights: NDArray[np.float64], mask: NDArray[np.bool_], px: NDAr
     return float("nan")
 
 
+RIM_CLEARANCE_M = 0.02
+"""How far a shoe in the box may reach above the rim and still count as packed (the simulator's own
+tolerance; a lid still closes on a soft upper)."""
+
+
+def shoes_above_rim(shoes: list[PerceivedShoe], box: PerceivedBox) -> list[str]:
+    """Problems for shoes in the box that stand above its rim: resting on a wall or on the other shoe
+    (a contact drop that caught the rim), which eqs. 6-9 alone would pass as packed."""
+    return [f"shoe in the box at pixels {s.pixel_bbox} reaches {(s.height - box.size[2]) * 1e3:.0f} mm above the "
+            "rim: it rests on a wall or on the other shoe, not fully in the box"
+            for s in shoes if s.height > box.size[2] + RIM_CLEARANCE_M]
+
+
 class Perceiver:
     """Perceives box and shoes in one RGB-D frame (see module docstring)."""
 
@@ -81,7 +94,8 @@ class Perceiver:
         self.model = model or KeypointModel(weights)
         self.threshold = self.model.threshold if threshold is None else threshold
         self.heights = HeightMapper(intrinsics, self.world_T_camera, table_z)
-        self.detector: Detector = detector or DepthDetector(intrinsics, self.world_T_camera, table_z)
+        self.detector: Detector = detector or DepthDetector(intrinsics, self.world_T_camera, table_z,
+                                                                 expected_shoes=expected_shoes)
 
     def perceive(self, frame: RgbdFrame) -> Perception:
         """One perception of the frame; never raises for bad input (see ``problems``)."""
@@ -137,6 +151,8 @@ class Perceiver:
                 if shoe is not None:
                     (in_box if d.in_box else shoes).append(shoe)
         t3 = time.perf_counter()
+        if box is not None:
+            problems.extend(shoes_above_rim(in_box, box))
         found = len(det.shoes)  # every shoe seen counts, with a pose or not
         if found == 0:
             problems.append("no shoe found")

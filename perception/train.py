@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,11 +21,12 @@ import torch
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from hal.messages import RgbdFrame
 from perception.augment import BaseCrop, augment, make_base_crop
 from perception.crop import CROP_SIZE
 from perception.dataset import CocoDataset, KeypointSample, load_coco
 from perception.deproject import HeightMapper
-from perception.detect import mask_in_bbox
+from perception.detect import DepthDetector, masks_for_labels
 from perception.loss import ALPHA, SIGMA_PX, keypoint_loss
 from perception.network import KeypointNet, NetConfig, load_weights, save_weights
 
@@ -36,35 +37,52 @@ def to_tensor(crops: NDArray[np.uint8]) -> torch.Tensor:
 
 
 def load_base_crops(dataset: CocoDataset, limit: int | None = None, progress: bool = False) -> list[BaseCrop]:
-    """Cut every labelled shoe out of its frame once (colour, depth mask, keypoints)."""
+    """Cut every labelled shoe out of its frame once (colour, detection mask, keypoints)."""
     samples = dataset.samples[:limit] if limit else dataset.samples
-    mapper = (HeightMapper(dataset.intrinsics, dataset.world_T_camera, dataset.table_z)
-              if dataset.intrinsics is not None and dataset.world_T_camera is not None else None)
-    cache: dict[Path, tuple[NDArray[np.uint8], NDArray[np.float64] | None]] = {}
+    mapper = height_mapper(dataset)
     crops: list[BaseCrop] = []
-    for s in tqdm(samples, desc="load", unit="shoe", disable=not progress):
-        if s.image_path not in cache:
-            cache.clear()
-            cache[s.image_path] = read_frame(s, mapper)
-        color, heights = cache[s.image_path]
-        mask = mask_in_bbox(heights, s.bbox) if heights is not None else None
-        crops.append(make_base_crop(color, mask, s.keypoints, s.visible, s.bbox))
+    for group in tqdm(by_image(samples), desc="load", unit="frame", disable=not progress):
+        color, _, masks = read_labelled_frame(group, dataset, mapper)
+        crops += [make_base_crop(color, mask, s.keypoints, s.visible, s.bbox) for s, mask in zip(group, masks,
+                                                                                                 strict=True)]
     return crops
 
 
-def read_frame(sample: KeypointSample, mapper: HeightMapper | None) -> tuple[NDArray[np.uint8],
-                                                                             NDArray[np.float64] | None]:
-    """Colour (RGB) and, when depth and camera are known, heights above the table of a sample's frame."""
-    bgr = cv2.imread(str(sample.image_path), cv2.IMREAD_COLOR)
+def height_mapper(dataset: CocoDataset) -> HeightMapper | None:
+    """Depth -> heights above the table for a dataset that recorded its camera, else None."""
+    if dataset.intrinsics is None or dataset.world_T_camera is None:
+        return None
+    return HeightMapper(dataset.intrinsics, dataset.world_T_camera, dataset.table_z)
+
+
+def by_image(samples: list[KeypointSample]) -> list[list[KeypointSample]]:
+    """Samples grouped by frame, in order of first appearance."""
+    groups: dict[Path, list[KeypointSample]] = {}
+    for s in samples:
+        groups.setdefault(s.image_path, []).append(s)
+    return list(groups.values())
+
+
+def read_labelled_frame(samples: list[KeypointSample], dataset: CocoDataset, mapper: HeightMapper | None) -> tuple[
+        NDArray[np.uint8], NDArray[np.float64] | None, list[NDArray[np.bool_] | None]]:
+    """One frame's colour (RGB), heights above the table and each labelled shoe's mask as the detector
+    cuts it at inference (heights and masks None without depth or camera)."""
+    first = samples[0]
+    bgr = cv2.imread(str(first.image_path), cv2.IMREAD_COLOR)
     if bgr is None:
-        raise FileNotFoundError(f"{sample.image_path}: cannot read the image")
-    heights = None
-    if mapper is not None and sample.depth_path is not None:
-        depth = cv2.imread(str(sample.depth_path), cv2.IMREAD_UNCHANGED)
-        if depth is None:
-            raise FileNotFoundError(f"{sample.depth_path}: cannot read the depth image")
-        heights = mapper.heights(depth)
-    return bgr[:, :, ::-1].copy(), heights
+        raise FileNotFoundError(f"{first.image_path}: cannot read the image")
+    color = bgr[:, :, ::-1].copy()
+    if mapper is None or first.depth_path is None or dataset.intrinsics is None or dataset.world_T_camera is None:
+        return color, None, [None] * len(samples)
+    depth = cv2.imread(str(first.depth_path), cv2.IMREAD_UNCHANGED)
+    if depth is None:
+        raise FileNotFoundError(f"{first.depth_path}: cannot read the depth image")
+    heights = mapper.heights(depth)
+    detector = DepthDetector(dataset.intrinsics, dataset.world_T_camera, dataset.table_z)
+    frame = RgbdFrame(color, depth.astype(np.uint16), dataset.intrinsics)
+    masks: list[NDArray[np.bool_] | None] = list(masks_for_labels(detector, frame, heights,
+                                                                  [s.bbox for s in samples]))
+    return color, heights, masks
 
 
 def make_batch(crops: list[BaseCrop], idx: NDArray[np.int64], rng: np.random.Generator,
@@ -100,11 +118,12 @@ def checkpoint_path(out: Path) -> Path:
     return out.with_suffix(".ckpt")
 
 
-def train(data: str | Path, out: str | Path, config: TrainConfig | None = None, resume: bool = False,
+def train(data: str | Path | Sequence[str | Path], out: str | Path, config: TrainConfig | None = None, resume: bool = False,
           progress: bool = True, log: Callable[[str], None] = print,
           init: str | Path | None = None) -> dict[str, Any]:
     """Train and write ``out`` (weights) and ``out.ckpt`` (resumable state); returns the history.
 
+    ``data``: one COCO keypoints folder or several (their shoes are pooled).
     ``init``: a weights file to start from (fine-tuning after a renderer change costs a fraction of
     training from scratch on this CPU); its network config replaces ``config.net``.
     """
@@ -113,10 +132,13 @@ def train(data: str | Path, out: str | Path, config: TrainConfig | None = None, 
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
-    dataset = load_coco(data)
-    if not len(dataset):
-        raise ValueError(f"{data}: the dataset has no shoe annotations")
-    crops = load_base_crops(dataset, cfg.limit, progress)
+    folders = [data] if isinstance(data, (str, Path)) else list(data)
+    crops: list[BaseCrop] = []
+    for folder in folders:
+        dataset = load_coco(folder)
+        if not len(dataset):
+            raise ValueError(f"{folder}: the dataset has no shoe annotations")
+        crops += load_base_crops(dataset, cfg.limit, progress)
     rng = np.random.default_rng(cfg.seed)
     order = rng.permutation(len(crops))
     n_val = max(1, int(len(crops) * cfg.val_fraction)) if len(crops) > 4 else 0
@@ -175,7 +197,7 @@ def train(data: str | Path, out: str | Path, config: TrainConfig | None = None, 
         log(json.dumps(record))
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch + 1,
                     "history": history}, ckpt)
-        save_weights(model, out, {"history": history, "data": str(data), "init": str(init) if init else None,
+        save_weights(model, out, {"history": history, "data": [str(f) for f in folders], "init": str(init) if init else None,
                                   "train_config": {
             k: v for k, v in cfg.__dict__.items() if k != "net"}})
     return {"history": history, "weights": str(out), "checkpoint": str(ckpt)}

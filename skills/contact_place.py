@@ -1,9 +1,13 @@
 """Place a top-state second shoe on the rim of wall C so that contact and gravity turn it onto its side.
 
-The shoe is carried with its X axis opposite the first shoe's, lowered until its sole is just above
+The shoe is carried with its X axis along the box, opposite the first shoe's, lowered until its sole is just above
 the rim, its midline ``offset_m`` inside the wall (so its centre of mass overhangs the box), and
 released; it tips inwards and lands on its side with Z = +Y_box (paper: "Reorienting through
 contact"; about 10 mm offset, a per-shoe-type parameter).
+
+The first shoe gives only the direction (which way round): the heading is the box's X axis, which
+perception measures from the whole rim to a fraction of a degree, where a shoe's keypoints in the
+box are off by a few degrees, enough to drop the second shoe askew onto a wall.
 """
 
 from __future__ import annotations
@@ -42,7 +46,8 @@ def plan_contact_place(
     if not np.all(np.isfinite(fx)) or np.linalg.norm(fx) < 1e-6:
         raise precondition(f"first_x_axis must be a finite non-vertical direction, got {first_x_axis!r}")
     x_now = np.array([np.cos(shoe.yaw), np.sin(shoe.yaw), 0.0])
-    turn = yaw_between(x_now, -fx / np.linalg.norm(fx))
+    x_box = np.asarray(box.x_axis, dtype=float)
+    turn = yaw_between(x_now, -x_box if float(fx @ x_box) > 0.0 else x_box)
     y_box = np.asarray(box.y_axis, dtype=float)
     target = np.asarray(box.p_c, dtype=float) + offset * y_box
     builder = PlanBuilder(ctx, "contact_place", params.speed_scale)

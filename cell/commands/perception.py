@@ -16,10 +16,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     synth.add_argument("--out", required=True, type=Path, help="dataset folder to write")
     synth.add_argument("--n", type=int, default=1500, help="number of frames (two shoes each)")
     synth.add_argument("--seed", type=int, default=1)
+    synth.add_argument("--packing-pairs", type=int, metavar="N", default=None,
+                       help="instead of random scenes, every frame the camera sees while N pairs are packed in the "
+                            "simulator (shoes against the box, on its rim, the packed pair)")
     synth.set_defaults(func=_synth)
 
     train = sub.add_parser("train", help="train KeypointNet on a COCO keypoints folder")
-    train.add_argument("--data", required=True, type=Path, help="dataset folder (annotations.json + images)")
+    train.add_argument("--data", required=True, type=Path, nargs="+",
+                       help="dataset folder(s) (annotations.json + images); several are pooled")
     train.add_argument("--out", type=Path, default=Path("runs/keypointnet.pt"), help="weights file to write")
     train.add_argument("--epochs", type=int, default=24)
     train.add_argument("--batch-size", type=int, default=16)
@@ -37,7 +41,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     train.set_defaults(func=_train)
 
     cal = sub.add_parser("calibrate", help="choose the visibility threshold on a held-out set, store it in WEIGHTS")
-    cal.add_argument("--data", required=True, type=Path, help="labelled COCO keypoints folder (not the test set)")
+    cal.add_argument("--data", required=True, type=Path, nargs="+",
+                     help="labelled COCO keypoints folder(s), pooled (not the test set)")
     cal.add_argument("--weights", required=True, type=Path)
     cal.set_defaults(func=_calibrate)
 
@@ -54,6 +59,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
 def _synth(args: argparse.Namespace) -> int:
     from perception.synth import write_dataset
 
+    if args.packing_pairs is not None:
+        from cell.packing_frames import write_packing_frames
+
+        path, frames = write_packing_frames(args.out, args.packing_pairs, args.seed, progress=True)
+        print(f"wrote {path} ({frames} frames of {args.packing_pairs} packed pairs)")
+        return 0
     path = write_dataset(args.out, args.n, args.seed, progress=True)
     print(f"wrote {path}")
     return 0

@@ -29,11 +29,10 @@ from trees.loader import TreeFileError, TreeSpec, load_tree
 
 __all__ = ["PAIR_TIMEOUT_S", "STAGES", "PairHooks", "add_parser", "pack_pair", "pick_combo", "run"]
 
-DEFAULT_PERCEPTION = "oracle"
-"""Perception when ``--perception`` is not given (see ``PERCEPTION_NOTE``)."""
-PERCEPTION_NOTE = ("oracle = the simulator's ground truth keypoints; --perception keypointnet runs the camera "
-                   "pipeline (depth detection + the shipped KeypointNet), which does not pack reliably yet: the "
-                   "depth detector takes a packed pair for one object (docs/perception.md)")
+DEFAULT_PERCEPTION = "keypointnet"
+"""Perception when ``--perception`` is not given: the camera pipeline, as on a real station."""
+PERCEPTION_NOTE = ("oracle = the simulator's ground-truth keypoints, for testing a tree apart from perception; "
+                   "the default, keypointnet, reads the camera (depth detection + the shipped KeypointNet)")
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -55,8 +54,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     p.add_argument("--perception", choices=("keypointnet", "oracle"), default=None,
                    help=f"perception (default {DEFAULT_PERCEPTION}, or the config's perception.mode; {PERCEPTION_NOTE})")
     p.add_argument("--weights", default=None, metavar="PATH",
-                   help="KeypointNet weights for --perception keypointnet on the embedded station "
-                        "(default perception/weights/keypointnet.pt)")
+                   help="KeypointNet weights for the embedded station (default perception/weights/keypointnet.pt)")
     p.add_argument("--noise-m", type=float, default=0.0, help="oracle keypoint noise sd (m, default 0)")
     p.add_argument("--time-scale", type=float, default=math.inf,
                    help="embedded station: sim seconds per real second (default inf; 1 = real time)")
@@ -137,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
             station.close()
             return _fail(str(exc))
     print(f"cell run: {station.description}", file=out, flush=True)
-    if getattr(station, "perception_mode", "oracle") == "oracle":
+    if station.perception_mode == "oracle":
         print(f"  ({PERCEPTION_NOTE})", file=out, flush=True)
     timeouts = getattr(getattr(station, "config", None), "timeouts", None)
     try:
@@ -203,15 +201,14 @@ def _open_station(args: argparse.Namespace) -> Any:
         return ZenohStation.connect(config, perception=args.perception, seed=args.seed)
     shoe = args.shoe or "sports"
     box = args.box or shoe
-    if args.in_process:
-        if args.perception == "keypointnet":
-            raise ValueError("--in-process has oracle perception only")
-        return DirectStation.create(shoe, box, seed=args.seed, noise_m=args.noise_m, time_scale=args.time_scale)
     weights = None
     if args.weights is not None:
         weights = Path(args.weights)
         if not weights.is_file():
             raise FileNotFoundError(f"--weights {args.weights!r} does not exist")
+    if args.in_process:
+        return DirectStation.create(shoe, box, seed=args.seed, noise_m=args.noise_m, time_scale=args.time_scale,
+                                    perception=args.perception or DEFAULT_PERCEPTION, weights=weights)
     return ZenohStation.embedded(shoe, box, seed=args.seed, perception=args.perception or DEFAULT_PERCEPTION,
                                  time_scale=args.time_scale, noise_m=args.noise_m, weights=weights)
 

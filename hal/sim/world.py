@@ -257,7 +257,7 @@ class CellWorld:
         params = sec.sample_params(self.shoe_model, self._rng, self.box_model)
         if "contact_wrong" in self._faults:
             self._faults.discard("contact_wrong")
-            params = replace(params, box_friction=0.3, sole_elasticity=min(0.9, params.sole_elasticity + 0.4))
+            params = replace(params, box_friction=0.05, sole_elasticity=0.95)
         cut = self._box_cut(shoe, frame)
         first_index: int | None = None
         first = None

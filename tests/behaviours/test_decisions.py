@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 
 import pytest
 
@@ -110,3 +111,21 @@ def test_a_shoe_the_planner_refused_is_tried_last() -> None:
     assert d.step_for(d.TOPPLE_SIDE, sit, params(), refused=((0.765, -0.148),)).shoe is far
     # When every candidate was refused, the preference order stands.
     assert d.step_for(d.TOPPLE_SIDE, sit, params(), refused=((0.77, -0.15), (0.45, -0.30))).shoe is near
+
+
+@pytest.mark.parametrize(("outward", "want"), [((0.0, 1.0), O), ((0.0, -1.0), I), ((1.0, 0.0), O)])
+def test_a_free_push_rolls_the_shoe_away_from_its_partner(outward: tuple[float, float], want: VisibleSide) -> None:
+    """The partner lies at +y. Leaving OUTSIDE up lands the inside face: the shoe rolls along -outward.
+    Rolling across the line to the partner (outward along x) either way will do: the preferred side."""
+    bottom = d.ShoeView(ShoeState.BOTTOM, None, False, 0, 0.1, (0.0, 0.0), outward)
+    top = d.ShoeView(ShoeState.TOP, None, False, 1, 0.2, (0.0, 0.2), (1.0, 0.0))
+    step = d.step_for(d.PUSH, d.Situation((bottom, top)), params())
+    assert step.want_visible is want
+    topple = d.step_for(d.TOPPLE_TOP, d.Situation((replace(bottom, state=ShoeState.TOP), top)), params())
+    assert topple.want_visible is want
+
+
+def test_a_partner_on_its_side_still_decides_the_side_whichever_way_that_rolls() -> None:
+    bottom = d.ShoeView(ShoeState.BOTTOM, None, False, 0, 0.1, (0.0, 0.0), (0.0, -1.0))
+    side = d.ShoeView(ShoeState.SIDE, I, False, 1, 0.2, (0.0, 0.2), (1.0, 0.0))
+    assert d.step_for(d.PUSH, d.Situation((bottom, side)), params()).want_visible is O  # rolls towards it

@@ -22,7 +22,7 @@ def test_sim_remote_example_loads_with_loopback_zenoh_and_oracle_perception() ->
     assert json.loads(zenoh_config.get_json("mode")) == "peer"
     assert json.loads(zenoh_config.get_json("scouting/multicast/enabled")) is False
     assert json.loads(zenoh_config.get_json("scouting/gossip/enabled")) is False
-    assert np.allclose(config.camera_pose[:3, 3], (0.55, -0.03, 0.95))
+    assert np.allclose(config.camera_pose[:3, 3], (0.50, -0.05, 1.00))
 
 
 def test_production_example_uses_its_explicit_zenoh_file_and_keypointnet() -> None:

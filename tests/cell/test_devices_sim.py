@@ -86,4 +86,4 @@ def test_the_camera_renders_the_cell_world(served: tuple[SimulatedCell, zenoh.Se
         assert camera.wait_for_device(5.0)
         frame = camera.read()
     table = int(np.median(frame.depth[frame.depth > 0]))
-    assert 900 < table < 1000 and ((frame.depth > 0) & (frame.depth < table - 30)).mean() > 0.01  # shoes, box
+    assert 950 < table < 1050 and ((frame.depth > 0) & (frame.depth < table - 30)).mean() > 0.01  # shoes, box

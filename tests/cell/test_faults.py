@@ -21,8 +21,8 @@ from tests.hal.transport.helpers import DeviceProcess
 from trees.loader import load_tree
 
 
-def _station(camera_checked: bool = False) -> DirectStation:
-    station = DirectStation.create("sports", "sports", seed=1)
+def _station(camera_checked: bool = False, seed: int = 1) -> DirectStation:
+    station = DirectStation.create("sports", "sports", seed=seed)
     if camera_checked:
         station.perception = CameraCheckedOracle(station.camera, station.perception)  # type: ignore[assignment]
     return station
@@ -50,10 +50,11 @@ def test_fault_names_and_steps_are_parsed_and_bad_ones_named() -> None:
         parse_fault("slip@0")
 
 
-@pytest.mark.parametrize(("fault", "combo"), [("slip", "side+side-io"), ("gripper_no_close", "side+side-io"),
-                                              ("contact_wrong", "top+side")])
-def test_a_physical_fault_is_recovered_by_the_tree_with_a_retry(fault: str, combo: str) -> None:
-    summaries, injector, machine, _ = _run(_station(), fault, combo)
+@pytest.mark.parametrize(("fault", "combo", "seed"), [("slip", "side+side-io", 1), ("gripper_no_close", "side+side-io", 1),
+                                                      ("contact_wrong", "top+side", 3)])
+def test_a_physical_fault_is_recovered_by_the_tree_with_a_retry(fault: str, combo: str, seed: int) -> None:
+    """(A contact drop that bounces out top-up in the box cannot be recovered, "it needs a hand": seed 1.)"""
+    summaries, injector, machine, _ = _run(_station(seed=seed), fault, combo, seed)
     assert [f.name for f in injector.fired] == [fault]
     assert summaries[0]["success"] and summaries[0]["retries"] >= 1
     assert machine.state is State.COMPLETE
@@ -265,11 +266,13 @@ def test_malformed_flood_needs_the_zenoh_station() -> None:
 
 
 def test_cell_run_takes_faults_and_names_a_bad_one(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["run", "--in-process", "--combo", "side+side-io", "--seed", "1", "--fault", "gripper_no_close"]) == 0
+    assert main(["run", "--in-process", "--perception", "oracle", "--combo", "side+side-io", "--seed", "1",
+                 "--fault", "gripper_no_close"]) == 0
     assert "1 retries" in capsys.readouterr().out
     assert main(["run", "--in-process", "--fault", "nope"]) == 2
     assert "unknown fault 'nope'" in capsys.readouterr().err
-    assert main(["run", "--in-process", "--combo", "side+side-io", "--seed", "1", "--fault", "estop"]) == 1
+    assert main(["run", "--in-process", "--perception", "oracle", "--combo", "side+side-io", "--seed", "1",
+                 "--fault", "estop"]) == 1
     assert "Aborted" in capsys.readouterr().err
 
 

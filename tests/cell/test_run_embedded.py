@@ -39,7 +39,8 @@ def assert_design_layout(summary: dict[str, Any]) -> None:
 
 
 def test_side_side_io_pairs_pack_over_zenoh_and_print_one_json_object_each(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["run", "--shoe", "sports", "--combo", "side+side-io", "--seed", "3", "--pairs", "2", "--json"]) == 0
+    assert main(["run", "--shoe", "sports", "--combo", "side+side-io", "--seed", "3", "--pairs", "2", "--json",
+                 "--perception", "oracle"]) == 0
     captured = capsys.readouterr()
     lines = captured.out.splitlines()
     assert len(lines) == 2
@@ -54,7 +55,7 @@ def test_side_side_io_pairs_pack_over_zenoh_and_print_one_json_object_each(capsy
 
 
 def test_a_person_sees_each_stage_and_step_and_a_summary(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["run", "--combo", "side+bottom", "--seed", "1"]) == 0
+    assert main(["run", "--combo", "side+bottom", "--seed", "1", "--perception", "oracle"]) == 0
     out = capsys.readouterr().out
     assert "embedded simulated station" in out and "perception oracle" in out
     assert "pre-placement  push" in out and "placement      place_first" in out and "=> packed" in out
@@ -62,7 +63,8 @@ def test_a_person_sees_each_stage_and_step_and_a_summary(capsys: pytest.CaptureF
 
 
 def test_record_writes_frames_with_keypoints_tree_snapshots_and_the_summary(tmp_path: Path) -> None:
-    assert main(["run", "--combo", "side+side-io", "--seed", "3", "--record", str(tmp_path), "--json"]) == 0
+    assert main(["run", "--combo", "side+side-io", "--seed", "3", "--record", str(tmp_path), "--json",
+                 "--perception", "oracle"]) == 0
     pair = tmp_path / "pair-000"
     frames = sorted(pair.glob("perceive-*.png"))
     trees = sorted(pair.glob("tree-*.txt"))
@@ -74,18 +76,25 @@ def test_record_writes_frames_with_keypoints_tree_snapshots_and_the_summary(tmp_
     assert image.shape == (480, 640, 3)
 
 
-def test_keypointnet_perception_drives_a_pair_through_the_camera(capsys: pytest.CaptureFixture[str]) -> None:
-    """Capture over zenoh -> KeypointNet -> tree runs end to end. How often it packs is the bench's
-    number (`cell bench packing`), not this test's: the shipped weights are below the paper's."""
+def test_by_default_keypointnet_drives_a_pair_through_the_camera(capsys: pytest.CaptureFixture[str]) -> None:
+    """The default is the camera pipeline: capture over zenoh -> KeypointNet -> tree, end to end. How
+    often it packs is the bench's number (`cell bench packing --perception keypointnet`), not this
+    test's; a pair it does not pack must say why, and the note about oracle perception is not shown."""
     assert shipped_weights() is not None
-    rc = main(["run", "--combo", "side+side-io", "--seed", "3", "--perception", "keypointnet", "--json"])
+    rc = main(["run", "--combo", "side+side-io", "--seed", "3", "--json"])
     captured = capsys.readouterr()
     summary = json.loads(captured.out.splitlines()[0])
     assert_design_layout(summary)
-    assert "perception keypointnet" in captured.err
+    assert "perception keypointnet" in captured.err and "ground-truth keypoints" not in captured.err
     assert rc == (0 if summary["success"] else 1)
     assert summary["success"] or summary["failure"], "a pair that is not packed says why"
     assert summary["steps"][-1]["skill"] == "go_home" or summary["success"]
+    assert summary["success"] == summary["final"]["checks"]["packed"]  # the tree claims only what is true
+
+
+def test_oracle_perception_says_what_it_is(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--combo", "side+side-io", "--seed", "3", "--perception", "oracle", "--in-process"]) == 0
+    assert "perception oracle" in (out := capsys.readouterr().out) and "ground-truth keypoints" in out
 
 
 def test_bad_input_is_rejected_before_anything_moves(capsys: pytest.CaptureFixture[str]) -> None:

@@ -23,7 +23,8 @@ from trees.loader import load_tree
 
 def test_every_pair_and_step_goes_into_the_production_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "production.sqlite3"
-    assert main(["run", "--combo", "side+side-io", "--seed", "3", "--pairs", "2", "--log", str(path)]) == 0
+    assert main(["run", "--combo", "side+side-io", "--seed", "3", "--pairs", "2", "--log", str(path),
+                 "--perception", "oracle"]) == 0
     capsys.readouterr()
     with ProductionLog(path, create=False) as log:
         cycles = log.cycles()

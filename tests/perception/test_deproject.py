@@ -29,10 +29,10 @@ def test_default_camera_axes() -> None:
     # image x to the right = world +y, image y down = world +x (hal.scene.default_camera_pose)
     cam = default_camera_pose()
     k = D415_COLOR_640x480
-    centre = deproject(np.array([[k.cx, k.cy]]), np.array([0.95]), k, cam)[0]
-    right = deproject(np.array([[k.cx + 100, k.cy]]), np.array([0.95]), k, cam)[0]
-    down = deproject(np.array([[k.cx, k.cy + 100]]), np.array([0.95]), k, cam)[0]
-    assert np.allclose(centre, [0.55, -0.03, 0.0], atol=1e-9)
+    centre = deproject(np.array([[k.cx, k.cy]]), np.array([1.0]), k, cam)[0]
+    right = deproject(np.array([[k.cx + 100, k.cy]]), np.array([1.0]), k, cam)[0]
+    down = deproject(np.array([[k.cx, k.cy + 100]]), np.array([1.0]), k, cam)[0]
+    assert np.allclose(centre, [0.50, -0.05, 0.0], atol=1e-9)
     assert right[1] > centre[1] and np.isclose(right[0], centre[0])
     assert down[0] > centre[0] and np.isclose(down[1], centre[1])
 

@@ -1,5 +1,6 @@
 """The whole perception on rendered frames with the shipped weights, and the bad-input list."""
 
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -10,7 +11,7 @@ from hal.scene import (DEFAULT_BOX_CENTER, BoxPlacement, Handedness, SceneSnapsh
                        ShoeState, VisibleSide)
 from hal.sim.render import Renderer
 from perception.evaluate import evaluate_synthetic
-from perception.pipeline import SHIPPED_WEIGHTS, Perceiver
+from perception.pipeline import RIM_CLEARANCE_M, SHIPPED_WEIGHTS, Perceiver, shoes_above_rim
 from perception.synth import NOMINAL_SIZES
 
 BOX = BoxPlacement(DEFAULT_BOX_CENTER, 0.0, (0.33, 0.21, 0.12))
@@ -72,6 +73,21 @@ def test_shoe_in_the_box_is_reported_there(perceiver: Perceiver) -> None:
     assert len(result.shoes) == 1 and len(result.shoes_in_box) == 1
 
 
+def test_a_shoe_in_the_box_above_its_rim_is_not_packed(perceiver: Perceiver) -> None:
+    """Resting on a wall after a contact drop caught the rim: the pair must not pass as packed."""
+    inside = _shoe("left", Handedness.LEFT, DEFAULT_BOX_CENTER[0], DEFAULT_BOX_CENTER[1] + 0.03, 0.0,
+                   ShoeState.SIDE, VisibleSide.OUTSIDE)
+    result = perceiver.perceive(_frame(inside, PAIR[1]))
+    assert result.box is not None and len(result.shoes_in_box) == 1
+    lying = result.shoes_in_box[0]
+    assert not shoes_above_rim([lying], result.box)  # lying on the floor, below the rim
+    rim = result.box.size[2]
+    tilted = replace(lying, height=rim + RIM_CLEARANCE_M + 0.03)
+    (problem,) = shoes_above_rim([lying, tilted], result.box)
+    assert "50 mm above the rim" in problem
+    assert "not fully in the box" in problem
+
+
 def _problems(perceiver: Perceiver, frame: object) -> str:
     result = perceiver.perceive(frame)  # type: ignore[arg-type]
     assert not result.ok
@@ -127,10 +143,11 @@ def test_wrong_frame_size(perceiver: Perceiver) -> None:
 
 
 def test_shipped_weights_meet_a_floor_on_held_out_frames() -> None:
-    # the issue's floor (state precision above 0.9) on 12 held-out frames (24 shoes), where the
-    # shipped weights get every state and visible side right, keypoint error 0.022, yaw 1.5 deg;
+    # the issue's floor (state precision above 0.9) on 30 held-out frames (60 shoes, 13 top), where the
+    # shipped weights reach state accuracy 0.97, precision 0.92 / 1.0 / 0.92, inside/outside 0.97,
+    # keypoint error 0.026, yaw 0.9 deg (12 frames held 3 top shoes: one miss was 0.75);
     # a broken crop, decode, state rule, renderer or weights file, or weights that got worse, fail here
-    report = evaluate_synthetic(12, seed=4242)
+    report = evaluate_synthetic(30, seed=4242)
     assert report["state_accuracy"] > 0.9
     precision = report["state_precision"]
     assert all(precision[s] is not None and precision[s] > 0.9 for s in ("top", "side", "bottom")), precision

@@ -114,6 +114,17 @@ def test_contact_place_over_wall_c() -> None:
     assert _step(plan, "lower into place").contact
 
 
+def test_contact_place_heads_along_the_box_whatever_the_first_shoes_estimated_yaw() -> None:
+    """The first shoe says which way round; the box, measured better, says the heading."""
+    ctx, (shoe,) = context(shoe_in_scene(ShoeState.TOP))
+    for skew in (-0.08, 0.08):
+        fx = np.array([np.cos(skew), np.sin(skew), 0.0])  # a first shoe perceived 4.6 deg off the box axis
+        x_after = first_shoe_x_axis(plan_contact_place(ctx, shoe, fx))
+        assert x_after @ -BOX.x_axis == pytest.approx(1.0, abs=1e-6)
+    x_after = first_shoe_x_axis(plan_contact_place(ctx, shoe, -fx))
+    assert x_after @ BOX.x_axis == pytest.approx(1.0, abs=1e-6)
+
+
 @pytest.mark.parametrize("want", [VisibleSide.INSIDE, VisibleSide.OUTSIDE])
 def test_push_direction_follows_the_wanted_side(want: VisibleSide) -> None:
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.BOTTOM))

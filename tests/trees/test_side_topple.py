@@ -29,6 +29,7 @@ class RecordingSkills:
     def __init__(self, inner: StationSkills) -> None:
         self.inner = inner
         self.plans: list[MotionPlan] = []
+        self.started: list[Any] = []
 
     def plan(self, *args: Any) -> MotionPlan:
         plan = self.inner.plan(*args)
@@ -36,7 +37,9 @@ class RecordingSkills:
         return plan
 
     def start(self, plan: MotionPlan) -> Any:
-        return self.inner.start(plan)
+        execution = self.inner.start(plan)
+        self.started.append(execution)
+        return execution
 
 
 @pytest.fixture(scope="module")
@@ -67,9 +70,8 @@ def first_topple_side(station: DirectStation, side_topple: str | None) -> Motion
             time.sleep(0.002)
     finally:
         root.stop(Status.INVALID)  # cancels the running skill; its execute thread ends a cycle later
-        idle_by = time.monotonic() + 5.0
-        while station.station.arm.is_moving and time.monotonic() < idle_by:
-            time.sleep(0.005)
+        for execution in skills.started:  # the arm is free only once every started skill's thread has ended
+            execution.wait(5.0)
     assert plan is not None, f"the tree planned {[p.skill for p in skills.plans]}, no topple_side"
     return plan
 

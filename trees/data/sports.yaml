@@ -5,7 +5,7 @@ description: pack a pair of sports shoes
 include: [packing.yaml]
 params:
   use_contact: true           # second top shoe by contact with the box edge (--no-contact: false)
-  contact_offset_m: 0.025     # shoe midline to box edge for the contact drop
+  contact_offset_m: 0.0125    # shoe midline to box edge for the contact drop (window: docs/trees.md)
   grip_pressure: 0.8          # soft gripper supply fraction
   speed_scale: 1.0            # fraction of the robot's speed/acceleration limits
   reorient_shoe: nearest_box   # which shoe to reorient or place first when either would do

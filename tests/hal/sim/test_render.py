@@ -24,13 +24,13 @@ def test_frames_are_aligned_and_depth_is_true_distance() -> None:
     color, depth, labels = r.render_labelled(_scene(ShoeState.TOP, None))
     assert color.shape == (480, 640, 3) and color.dtype == np.uint8
     assert depth.shape == (480, 640) and depth.dtype == np.uint16
-    assert abs(int(depth[5, 5]) - 950) <= 1  # the table 0.95 m below a camera looking straight down
+    assert abs(int(depth[5, 5]) - 1000) <= 1  # the table 1.0 m below a camera looking straight down
     x, y, w, h = labels[0].bbox
     shoe_depth = depth[y:y + h, x:x + w]
-    assert 950 - int(shoe_depth.min()) > 0.8 * SIZE.height * 1000  # the upper stands ~H above the table
+    assert 1000 - int(shoe_depth.min()) > 0.8 * SIZE.height * 1000  # the upper stands ~H above the table
     # the box rim is seen at its height, its floor near the table
     box_px = r.project(np.array([[DEFAULT_BOX_CENTER[0], DEFAULT_BOX_CENTER[1], 0.0]]))[0].astype(int)
-    assert abs(int(depth[box_px[1], box_px[0]]) - 947) <= 3
+    assert abs(int(depth[box_px[1], box_px[0]]) - 997) <= 3  # the floor, 3 mm above the table
 
 
 def test_labels_come_from_the_scene_keypoints() -> None:
@@ -46,7 +46,7 @@ def test_labels_come_from_the_scene_keypoints() -> None:
         assert np.allclose(label.keypoints, r.project(points))
         # the rendered shoe rests on the table: lying on its side it stands about its width high
         x, y, w, h = label.bbox
-        top = 950 - int(depth[y:y + h, x:x + w].min())
+        top = 1000 - int(depth[y:y + h, x:x + w].min())
         expected = SIZE.height if state in (ShoeState.TOP, ShoeState.BOTTOM) else SIZE.width
         assert 0.5 * expected * 1000 < top < 1.15 * expected * 1000 + 5
 
@@ -58,7 +58,7 @@ def test_noise_holes_and_speed() -> None:
     assert (depth == 0).any()  # holes
     table = depth[400:470, 20:200].astype(float)
     table = table[table > 0]
-    assert 0.3 < table.std() < 5.0 and abs(table.mean() - 950) < 5
+    assert 0.3 < table.std() < 5.0 and abs(table.mean() - 1000) < 5
     t = time.perf_counter()
     for _ in range(3):
         r.render(scene)
@@ -85,7 +85,7 @@ def test_inside_and_outside_faces_differ_and_both_flanks_show_from_above() -> No
         shoe = dataclasses.replace(scene.shoes[0], shoe_type="leather")
         color, depth = r.render(dataclasses.replace(scene, shoes=(shoe,)))
         x, y, w, h = r.render_labelled(dataclasses.replace(scene, shoes=(shoe,)))[2][0].bbox
-        raised = int((depth[y:y + h, x:x + w] < 945).sum())  # shoe pixels (table at 950 mm)
+        raised = int((depth[y:y + h, x:x + w] < 995).sum())  # shoe pixels (table at 1000 mm)
         return color, raised
 
     outside_up, outside_area = leather(ShoeState.SIDE, VisibleSide.OUTSIDE)
