@@ -95,9 +95,10 @@ def section_size(points_xy: NDArray[np.float64], heights: NDArray[np.float64], y
     ``points_xy``: base-frame xy of the shoe's pixels, ``heights``: their heights above the table.
     Percentiles near the extremes keep single noisy pixels out but not the shoe's own extremes: the
     highest part (a top shoe's heel collar) covers a fraction of a percent of its pixels, and the
-    widest (the sole's edge) is partly below the detection height. On simulated packing frames these
-    percentiles are within 2 mm of the model's H for top and side shoes, and 2-5 mm narrower in W; the
-    98th and 1-99th percentiles had been 10 mm and 8 mm short, which grasped top shoes 10 mm low.
+    widest (the sole's edge) is partly below the detection height. Pass heights without the camera's
+    flying pixels (the pipeline drops them). On simulated frames H is then within 3 mm of the model's
+    for top and side shoes (median), W 5 mm narrower; the 98th and 1-99th percentiles had been 10 mm
+    and 8 mm short, which grasped top shoes 10 mm low.
     """
     pts = np.asarray(points_xy, float).reshape(-1, 2)
     h = np.asarray(heights, float).reshape(-1)
@@ -106,7 +107,7 @@ def section_size(points_xy: NDArray[np.float64], heights: NDArray[np.float64], y
         raise ValueError("section_size: too few shoe pixels to measure W and H")
     across = pts @ np.array([-math.sin(yaw), math.cos(yaw)])
     lo, hi = np.percentile(across, [0.25, 99.75])
-    return float(hi - lo), float(np.percentile(h, 99.8))
+    return float(hi - lo), float(np.percentile(h, 99.9))
 
 
 def top_roll(across: NDArray[np.float64], heights: NDArray[np.float64], min_separation: float = 0.01) -> float:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 from numpy.typing import NDArray
@@ -65,6 +66,10 @@ def local_height(heights: NDArray[np.float64], mask: NDArray[np.bool_], px: NDAr
             return float(np.median(win))
     return float("nan")
 
+
+FLYING_PIXEL_M = 0.08
+"""A depth pixel this far above the median of its 3x3 neighbourhood is an edge artefact, not the shoe
+(a median filter itself would also flatten a top shoe's collar, its highest point, by 10 mm)."""
 
 RIM_CLEARANCE_M = 0.02
 """How far a shoe in the box may reach above the rim and still count as packed (the simulator's own
@@ -143,11 +148,15 @@ class Perceiver:
         shoes: list[PerceivedShoe] = []
         in_box: list[PerceivedShoe] = []
         if candidates:
+            # H is read near the top of a shoe's heights, where the camera's flying pixels at depth edges
+            # (up to 0.25 m too high beside a wall) would decide it: those far above their 3x3 median go
+            median = cv2.medianBlur(np.nan_to_num(heights, nan=0.0).astype(np.float32), 3).astype(np.float64)
+            smooth = np.where(heights - median > FLYING_PIXEL_M, np.nan, heights)
             mats = [shoe_crop_matrix(d.mask, d.bbox, self.model.size) for d in candidates]
             crops = np.stack([warp(frame.color, m, self.model.size) for m in mats])
             kp_crop, conf = self.model(crops)
             for d, m, kp, c in zip(candidates, mats, kp_crop, conf, strict=True):
-                shoe = self._shoe(d, apply_matrix(invert_matrix(m), kp), c, heights, problems)
+                shoe = self._shoe(d, apply_matrix(invert_matrix(m), kp), c, heights, smooth, problems)
                 if shoe is not None:
                     (in_box if d.in_box else shoes).append(shoe)
         t3 = time.perf_counter()
@@ -179,7 +188,8 @@ class Perceiver:
             return None
 
     def _shoe(self, det: ShoeDetection, kp_px: NDArray[np.float64], conf: NDArray[np.float64],
-              heights: NDArray[np.float64], problems: list[str]) -> PerceivedShoe | None:
+              heights: NDArray[np.float64], smooth: NDArray[np.float64],
+              problems: list[str]) -> PerceivedShoe | None:
         state, side, visible = classify_state(conf, self.threshold, kp_px)
         if not (visible[TOE] and visible[HEEL]):
             problems.append(f"shoe at pixels {det.bbox}: toe or heel not found (confidence toe {conf[TOE]:.2f}, "
@@ -195,12 +205,11 @@ class Perceiver:
         hs = np.where(np.isfinite(hs), hs, fallback)
         points = intersect_plane_z(kp_px, self.table_z + hs, self.intrinsics, self.world_T_camera)
         yaw = grasp_yaw(points[HEEL], points[TOE])
-        step = max(1, len(xs) // 3000)
-        sel = np.isfinite(mask_h[::step])
-        px = np.column_stack([xs[::step], ys[::step]])[sel].astype(float)
-        xy = intersect_plane_z(px, self.table_z + mask_h[::step][sel], self.intrinsics, self.world_T_camera)[:, :2]
+        sel = np.isfinite(mask_h)
+        px = np.column_stack([xs, ys])[sel].astype(float)
+        xy = intersect_plane_z(px, self.table_z + mask_h[sel], self.intrinsics, self.world_T_camera)[:, :2]
         try:
-            width, height = section_size(xy, mask_h[::step][sel], yaw)
+            width, height = section_size(xy, smooth[ys, xs], yaw)
         except ValueError as exc:
             problems.append(f"shoe at pixels {det.bbox}: {exc}")
             return None
