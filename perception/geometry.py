@@ -97,7 +97,7 @@ def section_size(points_xy: NDArray[np.float64], heights: NDArray[np.float64], y
     highest part (a top shoe's heel collar) covers a fraction of a percent of its pixels, and the
     widest (the sole's edge) is partly below the detection height. Pass heights without the camera's
     flying pixels (the pipeline drops them). On simulated frames H is then within 3 mm of the model's
-    for top and side shoes (median), W 5 mm narrower; the 98th and 1-99th percentiles had been 10 mm
+    for top and side shoes (median), W 2-4 mm narrower; the 98th and 1-99th percentiles had been 10 mm
     and 8 mm short, which grasped top shoes 10 mm low.
     """
     pts = np.asarray(points_xy, float).reshape(-1, 2)

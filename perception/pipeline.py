@@ -151,12 +151,12 @@ class Perceiver:
             # H is read near the top of a shoe's heights, where the camera's flying pixels at depth edges
             # (up to 0.25 m too high beside a wall) would decide it: those far above their 3x3 median go
             median = cv2.medianBlur(np.nan_to_num(heights, nan=0.0).astype(np.float32), 3).astype(np.float64)
-            smooth = np.where(heights - median > FLYING_PIXEL_M, np.nan, heights)
+            surface = np.where(heights - median > FLYING_PIXEL_M, np.nan, heights)  # heights, flying pixels dropped
             mats = [shoe_crop_matrix(d.mask, d.bbox, self.model.size) for d in candidates]
             crops = np.stack([warp(frame.color, m, self.model.size) for m in mats])
             kp_crop, conf = self.model(crops)
             for d, m, kp, c in zip(candidates, mats, kp_crop, conf, strict=True):
-                shoe = self._shoe(d, apply_matrix(invert_matrix(m), kp), c, heights, smooth, problems)
+                shoe = self._shoe(d, apply_matrix(invert_matrix(m), kp), c, heights, surface, problems)
                 if shoe is not None:
                     (in_box if d.in_box else shoes).append(shoe)
         t3 = time.perf_counter()
@@ -188,7 +188,7 @@ class Perceiver:
             return None
 
     def _shoe(self, det: ShoeDetection, kp_px: NDArray[np.float64], conf: NDArray[np.float64],
-              heights: NDArray[np.float64], smooth: NDArray[np.float64],
+              heights: NDArray[np.float64], surface: NDArray[np.float64],
               problems: list[str]) -> PerceivedShoe | None:
         state, side, visible = classify_state(conf, self.threshold, kp_px)
         if not (visible[TOE] and visible[HEEL]):
@@ -209,7 +209,7 @@ class Perceiver:
         px = np.column_stack([xs, ys])[sel].astype(float)
         xy = intersect_plane_z(px, self.table_z + mask_h[sel], self.intrinsics, self.world_T_camera)[:, :2]
         try:
-            width, height = section_size(xy, smooth[ys, xs], yaw)
+            width, height = section_size(xy, surface[ys, xs], yaw)
         except ValueError as exc:
             problems.append(f"shoe at pixels {det.bbox}: {exc}")
             return None

@@ -118,8 +118,8 @@ def checkpoint_path(out: Path) -> Path:
     return out.with_suffix(".ckpt")
 
 
-def train(data: str | Path | Sequence[str | Path], out: str | Path, config: TrainConfig | None = None, resume: bool = False,
-          progress: bool = True, log: Callable[[str], None] = print,
+def train(data: str | Path | Sequence[str | Path], out: str | Path, config: TrainConfig | None = None,
+          resume: bool = False, progress: bool = True, log: Callable[[str], None] = print,
           init: str | Path | None = None) -> dict[str, Any]:
     """Train and write ``out`` (weights) and ``out.ckpt`` (resumable state); returns the history.
 
@@ -197,7 +197,8 @@ def train(data: str | Path | Sequence[str | Path], out: str | Path, config: Trai
         log(json.dumps(record))
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch + 1,
                     "history": history}, ckpt)
-        save_weights(model, out, {"history": history, "data": [str(f) for f in folders], "init": str(init) if init else None,
+        save_weights(model, out, {"history": history, "data": [str(f) for f in folders],
+                                  "init": str(init) if init else None,
                                   "train_config": {
             k: v for k, v in cfg.__dict__.items() if k != "net"}})
     return {"history": history, "weights": str(out), "checkpoint": str(ckpt)}

@@ -50,7 +50,8 @@ def test_fault_names_and_steps_are_parsed_and_bad_ones_named() -> None:
         parse_fault("slip@0")
 
 
-@pytest.mark.parametrize(("fault", "combo", "seed"), [("slip", "side+side-io", 1), ("gripper_no_close", "side+side-io", 1),
+@pytest.mark.parametrize(("fault", "combo", "seed"), [("slip", "side+side-io", 1),
+                                                      ("gripper_no_close", "side+side-io", 1),
                                                       ("contact_wrong", "top+side", 3)])
 def test_a_physical_fault_is_recovered_by_the_tree_with_a_retry(fault: str, combo: str, seed: int) -> None:
     """(A contact drop that bounces out top-up in the box cannot be recovered, "it needs a hand": seed 1.)"""
