@@ -54,12 +54,7 @@ def mask_in_bbox(heights: NDArray[np.float64], bbox: tuple[float, float, float, 
     if x1 <= x0 or y1 <= y0:
         return out
     sub = (np.nan_to_num(heights[y0:y1, x0:x1], nan=0.0) > min_height).astype(np.uint8)
-    sub = cv2.morphologyEx(sub, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(sub, connectivity=8)
-    if n <= 1:
-        return out
-    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    out[y0:y1, x0:x1] = lab == best
+    out[y0:y1, x0:x1] = _largest(cv2.morphologyEx(sub, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0)
     return out
 
 
@@ -148,8 +143,8 @@ class DepthDetector:
     shoe_area_m2: tuple[float, float] = (0.004, 0.06)
     box_min_side: float = 0.18
     wall_width: float = 0.06
-    """Wider than a box wall looks from above (rim and inner face: about 5 cm at the far side of the
-    default box), narrower than any shoe lies (7 cm and more across)."""
+    """Wider than a box wall looks from above (rim and inner face: 5.5 cm at the far side of the default
+    box and camera), narrower than any shoe lies (7 cm and more across)."""
     expected_shoes: int = 2
     pair_balance: float = 0.3
     """Least share of the box's one blob on each side of its centre line for it to be both shoes when
@@ -190,8 +185,9 @@ class DepthDetector:
             inside = ((h > self.min_height + 0.008) & interior).astype(np.uint8)
             inside = cv2.morphologyEx(inside, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
             n2, lab2, st2, _ = cv2.connectedComponentsWithStats(inside, connectivity=8)
-            blobs = [lab2 == j for j in range(1, n2)
-                     if st2[j, cv2.CC_STAT_AREA] / px_m2 >= self.shoe_area_m2[0] * 0.5 and self._shoe_thick(lab2 == j)]
+            big = [lab2 == j for j in range(1, n2)
+                   if st2[j, cv2.CC_STAT_AREA] / px_m2 >= self.shoe_area_m2[0] * 0.5]
+            blobs = [blob for blob in big if self._shoe_thick(blob)]
             if len(blobs) == 1 and len(out.shoes) + 1 < self.expected_shoes:  # the whole pair is in the box
                 blobs = self._split_pair(blobs[0], h, out.box)
             for blob in blobs:
@@ -279,11 +275,10 @@ class DepthDetector:
 
     def _split_pair(self, blob: NDArray[np.bool_], h: NDArray[np.float64],
                     box: BoxDetection) -> list[NDArray[np.bool_]]:
-        """The blob as one shoe, or as the two shoes of a packed pair on either side of the box's centre line."""
+        """The blob as one shoe, or as the two shoes of a packed pair either side of the box's centre line."""
         ys, xs = np.nonzero(blob)
-        rim = intersect_plane_z(box.corners_px, self.table_z + box.rim_height, self.intrinsics, self.world_T_camera)
         try:
-            frame = box_from_rim_corners(rim, box.rim_height, self.table_z)
+            frame = box_from_rim_corners(self._rim_corners(box), box.rim_height, self.table_z)
         except ValueError:
             return [blob]
         pts = intersect_plane_z(np.column_stack([xs, ys]).astype(float), self.table_z + h[ys, xs], self.intrinsics,
@@ -300,10 +295,14 @@ class DepthDetector:
             parts.append(_largest(part))
         return parts
 
+    def _rim_corners(self, box: BoxDetection) -> NDArray[np.float64]:
+        """The box's corner pixels on the plane of its rim (4 x 3, base frame)."""
+        return intersect_plane_z(box.corners_px, self.table_z + box.rim_height, self.intrinsics, self.world_T_camera)
+
     def _box_interior(self, box: BoxDetection, shape: tuple[int, int], wall: float = 0.004,
                       margin: float = 0.008) -> NDArray[np.bool_]:
         """Pixels where the box floor is seen: inside both the inner rim and the floor outline."""
-        rim3 = intersect_plane_z(box.corners_px, self.table_z + box.rim_height, self.intrinsics, self.world_T_camera)
+        rim3 = self._rim_corners(box)
         centre = rim3.mean(axis=0)
         ex = rim3[1] - rim3[0]
         ey = rim3[3] - rim3[0]
@@ -352,6 +351,7 @@ def _ring_hull(ring: NDArray[np.uint8]) -> NDArray[np.int32] | None:
 
 
 def _largest(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The largest 8-connected blob of a mask (the mask itself if it has one blob or none)."""
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     if n <= 2:
         return mask
