@@ -38,11 +38,16 @@ def attach_client(behaviour: py_trees.behaviour.Behaviour, *, read: tuple[str, .
 
 
 class SkillExecution(Protocol):
-    """A started skill: ``poll`` returns None while it runs, then its result; ``cancel`` stops it."""
+    """A started skill: ``poll`` returns None while it runs, then its result.
+
+    ``cancel`` stops it and the arm at once and returns True once it has ended (its result, e.g.
+    CANCELED with the robot time it took, is then what ``poll`` gives), False if it is still running
+    after its own bounded wait.
+    """
 
     def poll(self) -> SkillResult | None: ...
 
-    def cancel(self) -> None: ...
+    def cancel(self) -> bool: ...
 
 
 class SkillBackend(Protocol):
@@ -112,10 +117,19 @@ class SkillAction(py_trees.behaviour.Behaviour):
         return Status.SUCCESS if self._result.ok else Status.FAILURE
 
     def terminate(self, new_status: Status) -> None:
+        """Preempted (a guard, an operator's hold or stop): cancel the skill, which stops the arm now.
+
+        The step is recorded as canceled with what the skill says of it (the motion it cut short, the
+        robot time it took) once it has ended; if it could not be ended, the record says so.
+        """
         if new_status == Status.INVALID and self._execution is not None:
             execution, self._execution = self._execution, None
-            execution.cancel()
-            self._record(SkillResult(SkillStatus.CANCELED, "preempted by the tree"))
+            ended = execution.cancel()
+            said = execution.poll() if ended else None
+            if said is None or said.status is not SkillStatus.CANCELED:
+                message = "preempted by the tree" if ended else "preempted by the tree; the skill did not end"
+                said = SkillResult(SkillStatus.CANCELED, message, 0.0 if said is None else said.robot_time_s)
+            self._record(said)
             self.feedback_message = f"{self.skill}: cancelled"
 
     def _record(self, result: SkillResult) -> None:

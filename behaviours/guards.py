@@ -17,9 +17,9 @@ from py_trees.common import Access
 
 from behaviours import world_model as wm
 from hal.interfaces import DeviceError
-from hal.messages import ArmMode
+from hal.messages import NEEDS_RESET
 
-UNSAFE_ARM_MODES = frozenset({ArmMode.PROTECTIVE_STOP, ArmMode.EMERGENCY_STOP, ArmMode.FAULT})
+UNSAFE_ARM_MODES = NEEDS_RESET
 
 
 class HealthSource(Protocol):

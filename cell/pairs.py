@@ -20,6 +20,7 @@ import py_trees
 from behaviours import decisions
 from behaviours.world_model import PackProgress, StepRecord, install_services
 from hal.interfaces import DeviceError
+from skills.results import MotionInterrupted
 from trees.builder import build_tree
 from trees.loader import TreeSpec
 
@@ -71,13 +72,20 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
     ``quiet=False`` prints progress per stage and step to ``out`` (default stdout). On a station
     without world control (real devices) nothing is reset: ``combo`` is reported as given and
     ``final`` is null. ``reset=False`` resumes the pair on the table as it is (after a hold). When
-    ``hooks.gate`` closes, the pair ends at once with ``interrupted`` = the reason. Raises
-    RuntimeError if the arm cannot be sent home first and DeviceError if the world cannot be reset.
+    ``hooks.gate`` closes, the pair ends at once with ``interrupted`` = the reason: the tree is
+    stopped, which cancels the running skill and halts the arm before this returns, and the step it
+    cut short is reported like any other. If the gate closes during the home move before the pair,
+    the summary says ``started`` False (the world was not reset). Raises RuntimeError if the arm cannot
+    be sent home first and DeviceError if the world cannot be reset.
     """
     out = out if out is not None else sys.stdout
     hooks = hooks or PairHooks()
     control = station.control
-    station.skills.home()  # a pair starts with the arm at home, wherever the last pair left it
+    started = time.monotonic()
+    try:  # a pair starts with the arm at home, wherever the last pair left it
+        station.skills.home(interrupted=hooks.gate)
+    except MotionInterrupted as exc:
+        return _not_started(station, spec, combo, seed, str(exc), time.monotonic() - started)
     if control is not None and reset:
         combo = pick_combo(station, combo, seed)
         control.reset(combo, seed)
@@ -94,9 +102,27 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
         print(f"{label}: {spec.shoe_type}, {combo}, seed {seed}", file=out, flush=True)
     world = getattr(station, "local_world", None)
     last_episode = getattr(world, "last_result", None)
-    started = time.monotonic()
     shown = 0
+
+    def report_steps() -> None:
+        nonlocal shown, last_episode
+        for step in progress.steps[shown:]:
+            if hooks.step is not None:
+                hooks.step(step)
+            if not quiet:
+                shoe = f" shoe {step.shoe_state}" if step.shoe_state else ""
+                print(f"  {STAGES.get(step.skill, ''):<14} {step.skill:<13} {step.result:<22} "
+                      f"robot {step.robot_time_s:5.1f} s{shoe}  {step.message}".rstrip(), file=out, flush=True)
+            if recorder is not None:
+                recorder.tree(root, f"{step.skill}: {step.result}")
+                episode = getattr(world, "last_result", None)
+                if episode is not None and episode is not last_episode:
+                    recorder.section(world, step.skill)
+                    last_episode = episode
+        shown = len(progress.steps)
+
     interrupted: str | None = None
+    outcome = Status.INVALID
     try:
         while root.status not in (Status.SUCCESS, Status.FAILURE):
             if time.monotonic() - started > pair_timeout_s:
@@ -107,24 +133,16 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
             tree.tick()
             if hooks.tick is not None:
                 hooks.tick(root)
-            for step in progress.steps[shown:]:
-                if hooks.step is not None:
-                    hooks.step(step)
-                if not quiet:
-                    shoe = f" shoe {step.shoe_state}" if step.shoe_state else ""
-                    print(f"  {STAGES.get(step.skill, ''):<14} {step.skill:<13} {step.result:<22} "
-                          f"robot {step.robot_time_s:5.1f} s{shoe}  {step.message}".rstrip(), file=out, flush=True)
-                if recorder is not None:
-                    recorder.tree(root, f"{step.skill}: {step.result}")
-                    episode = getattr(world, "last_result", None)
-                    if episode is not None and episode is not last_episode:
-                        recorder.section(world, step.skill)
-                        last_episode = episode
-            shown = len(progress.steps)
+            report_steps()
             work.wait()
     finally:
-        tree.interrupt()
+        outcome = root.status
+        # py_trees' interrupt() and shutdown() never call terminate(): stopping the root does, so a running
+        # skill is cancelled here and the arm halted before the pair ends (an operator's hold, a timeout,
+        # an exception, Ctrl-C).
+        root.stop(Status.INVALID)
         tree.shutdown()
+    report_steps()  # the step the stop cut short
     final, unavailable = None, None
     if control is not None:
         try:
@@ -132,7 +150,7 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
         except DeviceError as exc:  # the simulated station went away: report the pair without ground truth
             unavailable = f"ground truth unavailable: {exc}"
     packed = bool(final["checks"].get("packed")) if final is not None else control is None
-    success = interrupted is None and root.status == Status.SUCCESS and packed
+    success = interrupted is None and outcome is Status.SUCCESS and packed
     if interrupted is not None:
         failure: str | None = f"interrupted: {interrupted}"
     else:
@@ -150,6 +168,14 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
     if not quiet:
         _print_pair(summary, out)
     return summary
+
+
+def _not_started(station: Any, spec: TreeSpec, combo: str, seed: int, reason: str,
+                 wall_s: float) -> dict[str, Any]:
+    """The summary of a pair interrupted during the home move before it: nothing of it ran."""
+    return {"success": False, "combo": combo, "shoe": spec.shoe_type, "seed": seed, "tree": str(spec.path),
+            "toppling_count": 0, "retries": 0, "robot_time_s": 0.0, "wall_time_s": round(wall_s, 3), "steps": [],
+            "failure": f"interrupted: {reason}", "final": None, "interrupted": reason, "started": False}
 
 
 class _PairWork:

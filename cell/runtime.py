@@ -1,10 +1,11 @@
 """The cell runtime: pairs packed under the PackML state machine, each pair one cycle of the production log.
 
 :class:`CellRuntime` owns a :class:`cell.packml.CellStateMachine` and runs the acting states:
-Resetting (arm home) -> Idle, Starting -> Execute, Execute = pairs one after another with the tree
-ticked only while ``may_tick_tree``. A hold, suspend, stop or abort (operator command or fault)
-interrupts the pair within one tick (the running skill is cancelled and the arm stopped) and the
-acting state is completed (Holding -> Held, ...). A guard halt of the tree is reported as a fault:
+Resetting (the arm's stop cleared where it allows that, arm home; a refusal stops the cell with the
+reason) -> Idle, Starting -> Execute, Execute = pairs one after another with the tree ticked only
+while ``may_tick_tree``. A hold, suspend, stop or abort (operator command, fault or signal) interrupts
+the pair within one tick (the running skill is cancelled and the arm stopped) and the acting state is
+completed (Holding -> Held, ...) only once the arm reports it has halted. A guard halt of the tree is reported as a fault:
 an emergency stop aborts; a protective stop, the arm's watchdog or a lost arm or gripper hold; a lost
 camera while no skill was running suspends (an external condition: nothing was moving).
 
@@ -33,12 +34,12 @@ from typing import Any
 import py_trees
 
 from behaviours.world_model import StepRecord
-from cell.packml import CellStateMachine, Command, Severity, State
+from cell.packml import WAIT_STATES, CellStateMachine, Command, Severity, State, Transition
 from cell.pairs import PAIR_TIMEOUT_S, PairHooks, pack_pair, pick_combo
 from cell.production_log import Outcome, ProductionLog
-from hal.interfaces import DeviceError
-from hal.messages import GripperCommand
-from skills.results import SkillStatus
+from hal.interfaces import CommandRefusedError, DeviceError
+from hal.messages import NEEDS_RESET, ArmMode, GripperCommand
+from skills.results import MotionInterrupted, SkillStatus
 from trees.loader import TreeSpec
 
 INTERRUPTING = {State.HOLDING: "hold", State.SUSPENDING: "suspend", State.STOPPING: "stop",
@@ -49,6 +50,12 @@ RESUMABLE = frozenset({State.HOLDING, State.SUSPENDING})
 EXTERNAL_DEVICES = frozenset({"camera"})
 """Devices whose loss, while nothing moves, is an external condition (suspend) rather than a stop (hold)."""
 
+ARM_HALT_WAIT_S = 2.0
+"""How long an interrupting state (Holding, Suspending, Stopping, Aborting) waits for the arm to report it
+has halted before it escalates to an emergency stop. The stop itself is sent within one tick of the
+command (a few ms); the arm halts at its next control cycle (2 ms) and streams that at 500 Hz."""
+HALTED_QD = 1e-6
+"""The largest joint speed (rad/s) in a state sample that counts as halted."""
 POLL_S = 0.02
 """The longest a wait state goes without looking at the machine (it wakes at once on a state change)."""
 FRESH_STATE_WAIT_S = 1.0
@@ -69,6 +76,8 @@ class _Cycle:
     interruptions: list[dict[str, Any]] = field(default_factory=list)
     steps: list[dict[str, Any]] = field(default_factory=list)
     interrupted_at: float | None = None
+    started: bool = False
+    """The world was reset for it and its tree ran (a hold during the home move before it leaves it unstarted)."""
 
 
 class CellRuntime:
@@ -78,7 +87,7 @@ class CellRuntime:
                  log: ProductionLog | None = None, auto: bool = True, recorder: Any = None, quiet: bool = False,
                  out: Any = None, pair_timeout_s: float = PAIR_TIMEOUT_S,
                  on_summary: Callable[[dict[str, Any]], None] | None = None,
-                 wait_timeout_s: float | None = None, faults: Any = None) -> None:
+                 wait_timeout_s: float | None = None, faults: Any = None, exit_on_stop: bool = False) -> None:
         self.station = station
         self.faults = faults  # a cell.faults.FaultInjector attached to the station, told of each pair
         self.spec = spec
@@ -91,19 +100,25 @@ class CellRuntime:
         self.pair_timeout_s = pair_timeout_s
         self.on_summary = on_summary
         self.wait_timeout_s = wait_timeout_s
+        self.exit_on_stop = exit_on_stop
         self.run_id = uuid.uuid4().hex[:12]
         self.summaries: list[dict[str, Any]] = []
         self.end_reason: str | None = None
         self._pending: _Cycle | None = None
         self._done = 0
+        self._stopped_by_operator = False
+        self._exit_reason: str | None = None
+        self._changed = threading.Event()
 
     # ------------------------------------------------------------------------------ the loop
 
     def run(self, pairs: int, combo: str, seed: int) -> list[dict[str, Any]]:
         """Pack ``pairs`` pairs (pair i: seed + i); returns the summaries of the pairs that ended."""
-        changed = threading.Event()  # a wait state ends on the operator's command, not on a poll period
+        changed = self._changed  # a wait state ends on the operator's command, not on a poll period
 
-        def on_change(_: Any) -> None:
+        def on_change(transition: Transition) -> None:
+            if transition.state is State.STOPPING and transition.cause == Command.STOP.value:
+                self._stopped_by_operator = True
             changed.set()
 
         self.machine.add_observer(on_change)
@@ -111,6 +126,16 @@ class CellRuntime:
             return self._run(pairs, combo, seed, changed)
         finally:
             self.machine.remove_observer(on_change)
+
+    def request_exit(self, reason: str) -> None:
+        """End the run (a signal): the cell is stopped as by an operator's stop and the run returns at rest.
+
+        Thread-safe; call it from any thread but a signal handler's (it takes the machine's lock).
+        """
+        self._exit_reason = reason
+        if Command.STOP in self.machine.allowed_commands():
+            self.machine.command(Command.STOP)
+        self._changed.set()
 
     def _run(self, pairs: int, combo: str, seed: int, changed: threading.Event) -> list[dict[str, Any]]:
         if self.log is not None:
@@ -120,16 +145,16 @@ class CellRuntime:
         waited_since = time.monotonic()
         while True:
             state = self.machine.state
+            if self._exit_reason is not None and state in WAIT_STATES:
+                self.end_reason = f"{self._exit_reason}: the cell is {state.value}"
+                self._abandon_pending()
+                return self.summaries
             if state is State.RESETTING:
-                self.station.skills.home()
-                self.machine.state_complete()
-            elif state in (State.STOPPING, State.ABORTING):
-                if self._pending is not None:  # a held pair that will not be resumed: it ends here
-                    self._finish(self._pending, f"{INTERRUPTING[state]} while {self._pending_state()}")
-                self.machine.state_complete()
-            elif state in (State.STARTING, State.UNHOLDING, State.UNSUSPENDING, State.CLEARING,
-                           State.HOLDING, State.SUSPENDING):
-                self.machine.state_complete()  # nothing is moving: the pair loop stopped the arm already
+                self._reset()
+            elif state in INTERRUPTING:
+                self._come_to_rest(state)
+            elif state in (State.STARTING, State.UNHOLDING, State.UNSUSPENDING, State.CLEARING):
+                self.machine.state_complete()  # nothing moves in these: the arm was halted before
             elif state is State.EXECUTE:
                 if self._pending is None and self._done >= pairs:
                     self.machine.state_complete()  # Execute -> Completing: the order is done
@@ -145,6 +170,9 @@ class CellRuntime:
                 return self.summaries
             elif state is State.IDLE and self.auto:
                 self._command(Command.START)
+            elif state is State.STOPPED and self.exit_on_stop and self._stopped_by_operator:
+                self.end_reason = "the cell was stopped (--exit-on-stop)"
+                return self.summaries
             elif self.auto:
                 self.end_reason = f"the cell is {state.value}" + (
                     f": {self.machine.last_fault.reason}" if self.machine.last_fault else "")
@@ -160,6 +188,91 @@ class CellRuntime:
                 continue
             waited_since = time.monotonic()
 
+    def _reset(self) -> None:
+        """Resetting: clear the arm's stop where it allows that, send it home, then Idle.
+
+        Anything that prevents it (the arm refuses the reset, a device is missing, the home move
+        fails) is a fault with the reason: the cell stops (Stopping, then Stopped), where the operator
+        sees why and may reset again; the controller never exits on it. A stop or abort during the
+        home move halts the arm and the loop goes on in Stopping or Aborting.
+        """
+        problem = self._reset_arm()
+        if problem is None:
+            try:
+                self.station.skills.home(interrupted=self._leaving(State.RESETTING))
+            except MotionInterrupted:
+                return
+            except (RuntimeError, DeviceError) as exc:
+                problem = f"reset failed: {exc}"
+        if problem is not None:
+            self.machine.fault(problem, Severity.PROTECTIVE, source="reset")
+            return
+        self.machine.state_complete()
+
+    def _reset_arm(self) -> str | None:
+        """Clear a protective or emergency stop or a fault of the arm; the reason if it cannot be."""
+        arm = _device_arm(self.station)
+        try:
+            self._await_fresh_arm_state()
+            mode = arm.read_state().mode
+            if mode not in NEEDS_RESET:
+                return None
+            arm.reset()
+        except (DeviceError, CommandRefusedError) as exc:
+            return f"reset refused: the arm cannot be reset: {exc}"
+        return None
+
+    def _leaving(self, state: State) -> Callable[[], str | None]:
+        """A gate for a motion run in ``state``: the state the cell left it for, once it has."""
+        def gate() -> str | None:
+            now = self.machine.state
+            return None if now is state else INTERRUPTING.get(now, now.value)
+        return gate
+
+    def _come_to_rest(self, state: State) -> None:
+        """An interrupting state ends only when the arm has halted; an arm that does not is an emergency."""
+        if state in (State.STOPPING, State.ABORTING) and self._pending is not None:
+            # a held pair that will not be resumed: it ends here
+            self._finish(self._pending, f"{INTERRUPTING[state]} while {self._pending_state()}")
+        moving = self._halt_arm()
+        if moving is not None:
+            self.machine.fault(f"the arm did not halt within {ARM_HALT_WAIT_S} s of {INTERRUPTING[state]}: "
+                               f"{moving}", Severity.EMERGENCY, source="halt check")
+            if self.machine.state is not state:
+                return  # escalated (Holding -> Aborting): the loop completes that state instead
+        self.machine.state_complete()
+
+    def _halt_arm(self) -> str | None:
+        """Stop the arm and wait (ARM_HALT_WAIT_S) for a state sampled after the stop that shows it halted.
+
+        The pair loop stopped the skill it ran already; this also covers a motion nobody in this
+        process started. Returns None once halted, else what the arm last reported. A missing arm
+        reports nothing and cannot move on our command: None (the fault that took it says so).
+        """
+        arm = _device_arm(self.station)
+        if arm is None:
+            return None
+        deadline = time.monotonic() + ARM_HALT_WAIT_S
+        last = "no state"
+        while True:
+            try:
+                arm.stop()
+                since = getattr(arm, "read_state_since", None)
+                state = arm.read_state() if since is None else since(time.time(), 0.5)
+            except DeviceError as exc:
+                if not self.station.health.missing_devices():
+                    last = f"arm state unavailable: {exc}"
+                else:
+                    return None
+            else:
+                speed = float(max(abs(v) for v in state.qd)) if state.qd else 0.0
+                if state.mode is not ArmMode.MOVING and speed <= HALTED_QD:
+                    return None
+                last = f"mode {state.mode.value}, joint speed {speed:.4f} rad/s"
+            if time.monotonic() > deadline:
+                return last
+            time.sleep(0.01)
+
     def _command(self, command: Command) -> None:
         result = self.machine.command(command)
         if not result.ok:
@@ -173,10 +286,10 @@ class CellRuntime:
 
     def _attempt(self, combo: str, seed: int) -> None:
         """Run the pending pair (resumed) or the next one; decide whether it ended or waits to resume."""
-        cycle, resume = self._pending, self._pending is not None
+        cycle, resume = self._pending, self._pending is not None and self._pending.started
         if cycle is None:
             cycle = self._new_cycle(combo, seed + self._done)
-        else:
+        elif resume:
             self._note_resume(cycle)
         if self.faults is not None:
             self.faults.begin_pair(cycle.index, resume)
@@ -196,6 +309,7 @@ class CellRuntime:
                        "wall_time_s": 0.0, "steps": [], "failure": f"could not run the pair: {exc}", "final": None,
                        "halt_reason": f"could not run the pair: {exc}"}
         self.machine.set_step(None)
+        cycle.started = cycle.started or summary.get("started", True)
         cycle.attempts.append(summary)
         cycle.steps.extend(summary["steps"])
         self._report_halt(summary)

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -41,16 +42,20 @@ from hal.transport.keys import KeySpace
 from perception.oracle import oracle_perception
 from perception.types import Perception
 from skills.contact_place import plan_contact_place
-from skills.executor import PlanExecution, execute_plan
+from skills.executor import PlanExecution
 from skills.params import ContactPlaceParams, PickPlaceParams, PushParams, ToppleParams
 from skills.place import plan_pick_and_place_first, plan_pick_and_place_second
 from skills.plan import ArmMotion, MotionPlan, SkillContext
 from skills.push import plan_push
-from skills.results import SkillStatus, precondition
+from skills.results import MotionInterrupted, SkillStatus, precondition
 from skills.topple import plan_topple_side, plan_topple_top
 from skills.trajectory import joint_move_segment
 
 PERCEPTION_MODES = ("keypointnet", "oracle")
+
+
+HOME_POLL_S = 0.005
+"""How often a home move looks whether it must stop (the pair loop's gate)."""
 
 
 class StationSkills:
@@ -87,18 +92,27 @@ class StationSkills:
             return plan_contact_place(ctx, shoe, first_x, params=given.contact_place)
         raise precondition(f"no planner for skill {step.skill!r}")
 
-    def home(self, speed_scale: float = 0.5, tolerance: float = 1e-3) -> float:
+    def home(self, speed_scale: float = 0.5, tolerance: float = 1e-3, *,
+             interrupted: Callable[[], str | None] | None = None) -> float:
         """Move the arm home now if it is elsewhere (between pairs); returns the motion's duration (s).
 
+        ``interrupted`` is asked every HOME_POLL_S while the arm moves: when it names a reason (an
+        operator's stop, a hold) the motion is cancelled, the arm halted and MotionInterrupted raised.
         Raises RuntimeError naming the executor's reason if the move fails.
         """
         q = np.asarray(self.arm.read_state().q, dtype=float)
         if float(np.max(np.abs(q - np.array(HOME_Q)))) <= tolerance:
             return 0.0
+        if interrupted is not None and (reason := interrupted()) is not None:
+            raise MotionInterrupted(reason)
         plan = _home_plan(q, self.robot, speed_scale)
-        result = execute_plan(plan, self.arm, self.gripper)
+        execution = self.start(plan)
+        while (result := execution.wait(HOME_POLL_S)) is None:
+            if interrupted is not None and (reason := interrupted()) is not None:
+                execution.cancel()
+                raise MotionInterrupted(reason)
         if result.status is not SkillStatus.SUCCESS:
-            raise RuntimeError(f"could not send the arm home before the pair: {result.message}")
+            raise RuntimeError(f"could not send the arm home: {result.message}")
         return float(plan.steps[0].duration)
 
     def start(self, plan: MotionPlan) -> PlanExecution:

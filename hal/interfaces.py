@@ -82,6 +82,14 @@ class Arm(Device):
     def stop(self) -> None:
         """Stop the current motion within one control cycle."""
 
+    @abc.abstractmethod
+    def reset(self) -> None:
+        """Clear a protective or emergency stop or a fault, where the device allows it from software.
+
+        What an operator's PackML reset asks of the arm. Raises CommandRefusedError with what a person
+        must do first where it does not (release the emergency-stop button, a motion still running).
+        """
+
 
 class Gripper(Device):
     """The four-finger soft pneumatic gripper."""

@@ -105,6 +105,10 @@ class ArmMode(StrEnum):
     FAULT = "fault"
 
 
+NEEDS_RESET: frozenset[ArmMode] = frozenset({ArmMode.PROTECTIVE_STOP, ArmMode.EMERGENCY_STOP, ArmMode.FAULT})
+"""Modes in which the arm refuses every motion until it is reset (:meth:`hal.interfaces.Arm.reset`)."""
+
+
 @dataclass(frozen=True)
 class JointState:
     """Joint positions (rad) and velocities (rad/s) at a stamp (s, device clock), with the arm mode."""

@@ -10,6 +10,7 @@ caught nothing ends the plan as a postcondition failure instead of carrying air 
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 
@@ -23,6 +24,11 @@ END_TOLERANCE = 0.02
 EXECUTE_MARGIN_S = 10.0
 """Timeout margin over a motion's duration (device clock may be simulated and faster)."""
 GRIPPER_TIMEOUT_S = 10.0
+CANCEL_WAIT_S = 2.0
+"""How long ``PlanExecution.cancel`` waits for the plan's thread to end (a gripper settling, a stop's reply)."""
+CANCEL_RESTOP_S = 0.02
+"""While waiting, the stop is sent again this often: a motion the worker sent just after the first stop
+(it had checked the cancel flag a moment before) is stopped too, never left to run to its end."""
 
 
 def execute_plan(
@@ -53,6 +59,7 @@ def execute_plan(
             try:
                 final = arm.execute(step.trajectory, timeout=step.duration + EXECUTE_MARGIN_S)
             except (DeviceError, MessageError, TimeoutError) as exc:
+                elapsed += _time_moved(arm, state.stamp, step.duration)
                 if cancel is not None and cancel.is_set():
                     return result(SkillStatus.CANCELED, f"canceled during step {i} ({step.purpose})")
                 return result(SkillStatus.EXECUTION_FAILURE, f"step {i} ({step.purpose}): {exc}")
@@ -86,6 +93,15 @@ def execute_plan(
     return result(SkillStatus.SUCCESS, "")
 
 
+def _time_moved(arm: Arm, started_stamp: float, duration: float) -> float:
+    """Robot time a motion cut short took: the arm clock's advance since it started, at most its duration."""
+    try:
+        now = arm.read_state().stamp
+    except DeviceError:
+        return 0.0
+    return float(min(max(now - started_stamp, 0.0), duration))
+
+
 class PlanExecution:
     """A plan running on a worker thread: start(), poll() (None while running), cancel()."""
 
@@ -96,8 +112,6 @@ class PlanExecution:
         self._cancel = threading.Event()
         self._result: SkillResult | None = None
         self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
-        self._stopped = False
 
     def start(self) -> None:
         """Begin running the plan; raises RuntimeError if started twice."""
@@ -131,14 +145,28 @@ class PlanExecution:
             self._thread.join(timeout)
         return self.poll()
 
-    def cancel(self) -> None:
-        """Ask the plan to stop and stop the arm now; safe to call twice or before start()."""
+    def cancel(self, timeout: float = CANCEL_WAIT_S) -> bool:
+        """Stop the plan and the arm now; returns True once the plan has ended (within ``timeout``).
+
+        No further step starts; the arm is told to stop at once and again every CANCEL_RESTOP_S
+        until the worker has ended, so a motion sent in the instant between the worker's last look
+        at the cancel flag and the first stop is halted too. Blocks for as long as the arm takes to
+        halt (one control cycle and a reply) or a running gripper action to settle. Safe to call
+        twice or before start(); False means the worker is still running after ``timeout`` (the
+        caller reports that: the arm may not have halted).
+        """
         self._cancel.set()
-        with self._lock:
-            if self._stopped or not self.running:
-                return
-            self._stopped = True
-        try:
-            self.arm.stop()
-        except DeviceError:
-            pass  # the executor reports the failed motion
+        thread = self._thread
+        if thread is None:
+            return True
+        deadline = time.monotonic() + timeout
+        while thread.is_alive():
+            try:
+                self.arm.stop()
+            except DeviceError:
+                pass  # the arm is gone: its motion fails and the worker reports it
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            thread.join(min(CANCEL_RESTOP_S, remaining))
+        return True

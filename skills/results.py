@@ -54,3 +54,10 @@ def precondition(message: str) -> SkillPlanningError:
 def planning(message: str) -> SkillPlanningError:
     """Shorthand for a refusal because no valid motion was found."""
     return SkillPlanningError(SkillStatus.PLANNING_FAILURE, message)
+
+
+class MotionInterrupted(Exception):
+    """A motion outside the tree (the home move) was cancelled and the arm halted: the cell must stop moving.
+
+    The text is the reason (an operator's hold or stop, a fault).
+    """

@@ -15,6 +15,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -27,6 +28,7 @@ from hal.sim.station import SimStation
 from hal.transport.config import (
     DEFAULT_ENDPOINT,
     DEFAULT_LEASE_MS,
+    load_config,
     loopback_config,
     open_session,
 )
@@ -50,6 +52,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                    help="simulated devices (the only kind so far; real drivers come later)")
     p.add_argument("--endpoint", default=DEFAULT_ENDPOINT, type=loopback_endpoint,
                    help=f"loopback endpoint to listen on (default {DEFAULT_ENDPOINT})")
+    p.add_argument("--zenoh-config", type=Path, default=None, metavar="FILE",
+                   help="explicit zenoh session config (json5) instead of --endpoint: a client of a secured "
+                        "station's router (TLS, user/password, access control; docs/operations.md)")
     p.add_argument("--cell-id", default="cell0", help="cell id, the second chunk of every key (default cell0)")
     p.add_argument("--time-scale", default=math.inf, type=_time_scale,
                    help="sim seconds per real second: 'inf' = as fast as possible (default), 1 = real time")
@@ -131,8 +136,10 @@ def run(args: argparse.Namespace, hooks_factory: HooksFactory | None = None) -> 
             print(f"cell devices: {exc}", file=sys.stderr)
             return 2
         try:
-            session = open_session(loopback_config(listen=[args.endpoint], lease_ms=args.lease_ms))
-        except ConnectionError as exc:
+            config = (load_config(args.zenoh_config) if args.zenoh_config is not None
+                      else loopback_config(listen=[args.endpoint], lease_ms=args.lease_ms))
+            session = open_session(config)
+        except (ConnectionError, FileNotFoundError, ValueError) as exc:
             host.close()
             print(f"cell devices: {exc}", file=sys.stderr)
             return 1
@@ -146,7 +153,8 @@ def run(args: argparse.Namespace, hooks_factory: HooksFactory | None = None) -> 
             try:
                 what = "arm, gripper, camera" + (", sim" if isinstance(host, SimulatedCell) else "")
                 watchdog = "off" if args.watchdog_s is None else f"{args.watchdog_s} s"
-                print(f"{READY_LINE}: {what} of {keys.prefix} on {args.endpoint} "
+                where = args.endpoint if args.zenoh_config is None else f"zenoh config {args.zenoh_config}"
+                print(f"{READY_LINE}: {what} of {keys.prefix} on {where} "
                       f"(time scale {args.time_scale}, arm watchdog {watchdog})", flush=True)
                 while not stop.wait(0.5):
                     pass

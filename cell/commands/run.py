@@ -7,7 +7,9 @@ Per pair: reset the simulated world to ``--combo`` (or a seeded random combinati
 take), run the tree to its end, print progress per stage and step and a summary, or with ``--json``
 one JSON object per pair. The pairs run under the PackML state machine (cell/runtime.py):
 ``--control ENDPOINT`` serves ``cell/command`` and ``cell/state`` and waits for an operator's reset
-and start; ``--log PATH`` records every pair in the production log. Exit status 0 when every pair
+and start; it never exits on an operator's command (``--exit-on-stop``: on a stop), only on a
+signal (SIGTERM, SIGINT: the cell is stopped first) or after ``--wait-s`` without a command.
+``--log PATH`` records every pair in the production log. Exit status 0 when every pair
 was packed, 1 if any failed or the run ended early, 2 on bad input or when the station cannot be
 reached.
 """
@@ -15,10 +17,15 @@ reached.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import signal
 import sys
+import threading
+from collections.abc import Iterator
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from cell.pairs import PAIR_TIMEOUT_S, STAGES, PairHooks, pack_pair, pick_combo
@@ -29,6 +36,8 @@ from trees.loader import TreeFileError, TreeSpec, load_tree
 
 __all__ = ["PAIR_TIMEOUT_S", "STAGES", "PairHooks", "add_parser", "pack_pair", "pick_combo", "run"]
 
+CONTROL_ON_STATION = "station"
+"""``--control station``: serve PackML control on the station's own session rather than a loopback listener."""
 DEFAULT_PERCEPTION = "keypointnet"
 """Perception when ``--perception`` is not given: the camera pipeline, as on a real station."""
 PERCEPTION_NOTE = ("oracle = the simulator's ground-truth keypoints, for testing a tree apart from perception; "
@@ -61,11 +70,16 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     p.add_argument("--config", default=None, help="station.toml of a remote or real station (docs/station.md)")
     p.add_argument("--record", default=None, metavar="DIR",
                    help="write camera frames with keypoints, tree snapshots and section pictures to DIR")
-    p.add_argument("--control", default=None, metavar="ENDPOINT",
+    p.add_argument("--control", default=None, metavar="ENDPOINT|station",
                    help="serve cell/command and cell/state (PackML) on this loopback endpoint, e.g. "
-                        "tcp/127.0.0.1:7448, and wait for an operator's reset and start (cell command ...)")
+                        "tcp/127.0.0.1:7448, or 'station': on the --config station's own zenoh session "
+                        "(a secured station: through its router, under its access control); then wait for "
+                        "an operator's reset and start (cell command ...)")
     p.add_argument("--wait-s", type=float, default=None,
                    help="with --control: give up after this many seconds without a command in a wait state")
+    p.add_argument("--exit-on-stop", action="store_true",
+                   help="with --control: end the run once an operator's stop has brought the cell to Stopped "
+                        "(default: wait there for reset, as an unattended station does)")
     p.add_argument("--log", default=None, metavar="PATH",
                    help="production log (SQLite) to record every pair in (default: none; see cell log)")
     p.add_argument("--fault", action="append", default=[], metavar="NAME[@STEP]",
@@ -99,7 +113,10 @@ def run(args: argparse.Namespace) -> int:
         from cell.faults import parse_faults
 
         faults = parse_faults(args.fault)
-        if args.control is not None:
+        if args.control == CONTROL_ON_STATION:
+            if args.config is None:
+                raise ValueError("--control station serves on the session of a --config station; give --config")
+        elif args.control is not None:
             from hal.transport.config import check_loopback_endpoint
 
             check_loopback_endpoint(args.control)
@@ -172,15 +189,19 @@ def _run_pairs(args: argparse.Namespace, station: Any, spec: TreeSpec, recorder:
     session = server = None
     try:
         if args.control is not None:
-            session = open_session(loopback_config(listen=[args.control]))
             keys = station.config.keys if hasattr(station, "config") else KeySpace()
-            server = CellControlServer(session, machine, keys).start()
+            if args.control == CONTROL_ON_STATION:
+                server = CellControlServer(station.session, machine, keys).start()
+            else:
+                session = open_session(loopback_config(listen=[args.control]))
+                server = CellControlServer(session, machine, keys).start()
             print(f"cell run: PackML control on {args.control} ({keys.prefix}/cell/command); "
                   "waiting for `cell command reset` and `cell command start`", file=out, flush=True)
         runtime = CellRuntime(station, spec, machine, log=log, auto=args.control is None, recorder=recorder,
                               quiet=False, out=out, pair_timeout_s=pair_timeout_s, on_summary=emit,
-                              wait_timeout_s=args.wait_s, faults=faults)
-        summaries = runtime.run(args.pairs, args.combo, args.seed)
+                              wait_timeout_s=args.wait_s, faults=faults, exit_on_stop=args.exit_on_stop)
+        with _stop_on_signals(runtime):
+            summaries = runtime.run(args.pairs, args.combo, args.seed)
         return summaries, runtime.end_reason
     finally:
         if server is not None:
@@ -189,6 +210,36 @@ def _run_pairs(args: argparse.Namespace, station: Any, spec: TreeSpec, recorder:
             session.close()
         if log is not None:
             log.close()
+
+
+@contextlib.contextmanager
+def _stop_on_signals(runtime: Any) -> Iterator[None]:
+    """SIGTERM and SIGINT stop the cell as an operator's stop would (the arm halts, the pair is logged)
+    and the run ends at rest; a second signal raises KeyboardInterrupt (the pair loop still stops the arm).
+
+    Only the main thread may install handlers: elsewhere (a test running ``main`` on a thread) the
+    process's own handlers stay.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[int] = []
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        received.append(signum)
+        if len(received) > 1:
+            raise KeyboardInterrupt
+        name = signal.Signals(signum).name
+        # request_exit takes the machine's lock, which the interrupted main thread may hold: another thread
+        threading.Thread(target=runtime.request_exit, args=(f"stopped by {name}",), name="signal-stop",
+                         daemon=True).start()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _open_station(args: argparse.Namespace) -> Any:

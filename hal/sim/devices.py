@@ -30,6 +30,7 @@ from hal.interfaces import (
     Gripper,
 )
 from hal.messages import (
+    NEEDS_RESET,
     ArmMode,
     CameraInfo,
     CameraIntrinsics,
@@ -48,7 +49,6 @@ from hal.trajectory_limits import START_TOLERANCE, validate_trajectory
 
 __all__ = ["SimArm", "SimCamera", "SimGripper", "validate_trajectory"]
 
-_RESET_NEEDED = (ArmMode.PROTECTIVE_STOP, ArmMode.EMERGENCY_STOP, ArmMode.FAULT)
 DEFAULT_WATCHDOG_S = 0.5
 """The simulated arm's watchdog in ``cell devices --sim`` and the embedded station (real seconds)."""
 _OWN_STALL_S = 0.02
@@ -223,7 +223,7 @@ class SimArm(_SimConnection, Arm):
         """
         self._require()
         with self._lock:
-            if self._mode in _RESET_NEEDED:
+            if self._mode in NEEDS_RESET:
                 raise CommandRefusedError(f"arm is in {self._mode.value}: execute is refused until reset()")
             if self._busy:
                 raise CommandRefusedError("arm is already executing a trajectory: a second execute is refused "
@@ -307,10 +307,10 @@ class SimArm(_SimConnection, Arm):
             if self._busy and self._stop_reason is None:
                 self._stop_reason = reason
                 self._stop_requested_at = self.clock.now()
-            if mode in _RESET_NEEDED:
+            if mode in NEEDS_RESET:
                 if self._mode is not ArmMode.EMERGENCY_STOP:
                     self._mode = mode
-            elif self._busy and self._mode not in _RESET_NEEDED:
+            elif self._busy and self._mode not in NEEDS_RESET:
                 self._mode = mode
         return reason
 
@@ -348,7 +348,12 @@ class SimArm(_SimConnection, Arm):
         self._wait_halted()
 
     def reset(self) -> None:
-        """Clear a protective/emergency stop or fault (what the operator's reset button does)."""
+        """Clear a protective/emergency stop or fault (what the operator's reset button does).
+
+        The simulated arm has no emergency-stop button to release: a reset is refused only while a
+        motion runs.
+        """
+        self._require()
         with self._lock:
             if self._busy:
                 raise CommandRefusedError("cannot reset while a motion is running")

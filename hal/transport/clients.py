@@ -348,6 +348,12 @@ class ZenohArm(_ZenohDevice, Arm):
         self._require_connected()
         self._call(self.keys.arm_stop, None)
 
+    def reset(self) -> None:
+        """Ask the arm to clear its stop or fault; CommandRefusedError with the arm's reason if it will not."""
+        self._require_connected()
+        fields = self._call(self.keys.arm_reset, None)
+        self._note_refused_state(fields.get("state"))  # the next read_state never shows the stop again
+
 
 class ZenohGripper(_ZenohDevice, Gripper):
     """The soft gripper of a cell over zenoh."""

@@ -44,6 +44,11 @@ class KeySpace:
         return f"{self.prefix}/arm/stop"
 
     @property
+    def arm_reset(self) -> str:
+        """Queryable: clear a protective or emergency stop where the arm allows it; reply ok or the reason not."""
+        return f"{self.prefix}/arm/reset"
+
+    @property
     def arm_heartbeat(self) -> str:
         """Subscriber on the arm side: the controller's ``shoepack.heartbeat/1``, fed to the arm's watchdog."""
         return f"{self.prefix}/arm/heartbeat"

@@ -110,8 +110,8 @@ def _undeclare(entity: Any) -> None:
 
 
 class ArmServer(_DeviceServer):
-    """``arm/state`` publisher, ``arm/execute`` and ``arm/stop`` queryables, ``arm/heartbeat`` subscriber,
-    ``alive/arm``.
+    """``arm/state`` publisher, ``arm/execute``, ``arm/stop`` and ``arm/reset`` queryables, ``arm/heartbeat``
+    subscriber, ``alive/arm``.
 
     ``limits`` (default the UR5e's) are checked at the boundary before the arm is asked; pass
     None to leave the checks to the arm alone. Each valid controller heartbeat is handed to the
@@ -141,6 +141,7 @@ class ArmServer(_DeviceServer):
         self._declared.append(self._publisher)
         self._threads.append(PeriodicThread("arm-state", self.state_rate_hz, self._publish_state))
         self._queryable(self.keys.arm_execute, query_worker("arm-execute", self._on_execute))
+        self._queryable(self.keys.arm_reset, query_worker("arm-reset", self._on_reset))
         stop_worker: Worker[zenoh.Query | zenoh.Sample] = Worker("arm-stop", self._on_stop)
         self._queryable(self.keys.arm_stop, stop_worker)  # type: ignore[arg-type]
         self._declared.append(self.session.declare_subscriber(self.keys.arm_stop, stop_worker.enqueue))
@@ -233,6 +234,14 @@ class ArmServer(_DeviceServer):
         self.arm.stop()
         if isinstance(item, zenoh.Query):
             send_reply(item, ok_reply(state=self.arm.read_state().to_json()))
+
+    def _on_reset(self, query: zenoh.Query) -> None:
+        try:
+            self.arm.reset()
+            reply = ok_reply(state=self.arm.read_state().to_json())
+        except DeviceError as exc:
+            reply = refusal(f"arm/reset refused: {exc}")
+        send_reply(query, reply)
 
     def _before_threads_close(self) -> None:
         with self._motion_lock:

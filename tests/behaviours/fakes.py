@@ -136,8 +136,9 @@ class ScriptedExecution:
         self.finished = True
         return self.result
 
-    def cancel(self) -> None:
+    def cancel(self) -> bool:
         self.cancels += 1
+        return True
 
 
 class FakeSkills:

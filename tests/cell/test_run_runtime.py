@@ -96,8 +96,8 @@ class _ProtectiveStopOnSecondSkill:
     def plan(self, *args: Any) -> Any:
         return self.skills.plan(*args)
 
-    def home(self, *args: Any) -> float:
-        return float(self.skills.home(*args))
+    def home(self, *args: Any, **kwargs: Any) -> float:
+        return float(self.skills.home(*args, **kwargs))
 
     def start(self, plan: Any) -> Any:
         self.started += 1

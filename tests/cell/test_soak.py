@@ -37,9 +37,9 @@ def test_a_soak_of_pairs_with_random_faults_logs_every_cycle_and_ends_complete(t
     commands: list[str] = []
 
     def operator(state: State) -> bool:
-        """What a person does at a stopped cell: clear the arm's stop, bring devices back, then the command."""
-        station.station.arm.reset()
+        """What a person does at a stopped cell: bring devices back, clear the arm's stop, then the command."""
         injector.revive()
+        station.station.arm.reset()
         command = "clear" if state is State.ABORTED else "unsuspend" if state is State.SUSPENDED else "unhold"
         commands.append(command)
         return bool(machine.command(command))

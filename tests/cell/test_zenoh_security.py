@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import json
 import queue
+import re
 import shutil
 import subprocess
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -21,17 +23,24 @@ from typing import Any
 import pytest
 import zenoh
 
-from cell.control import CellControlServer, send_command
+from cell.cli import main
+from cell.control import CellControlError, CellControlServer, read_state, send_command
 from cell.packml import CellStateMachine, State
 from hal.transport.config import free_loopback_port
 from hal.transport.keys import KeySpace
+from tests.hal.transport.helpers import DeviceProcess
 
 ROOT = Path(__file__).resolve().parents[2]
 TEMPLATES = ROOT / "config" / "zenoh"
+PRODUCTION_ZENOH = ROOT / "config" / "station" / "production-zenoh.json5"
 KEYS = KeySpace("cell0")
+SECURED = KeySpace("cell1")
+"""The cell of the test that runs the real processes behind the router."""
 ROLES = ("controller", "arm", "gripper", "operator")
+OTHER_ROLES = ("simulator",)
+"""Roles with a certificate and a password that the fake-device fixture does not open a session for."""
 PASSWORDS = {"controller": "pw-controller-1", "arm": "pw-arm-2", "gripper": "pw-gripper-3",
-             "operator": "pw-operator-4", "router": "pw-router-5"}
+             "operator": "pw-operator-4", "router": "pw-router-5", "simulator": "pw-simulator-6"}
 CONNECT_TIMEOUT_MS = 1000
 
 
@@ -85,10 +94,10 @@ def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Station]:
     _make_ca(d, "ca")
     _make_ca(d, "rogue-ca")
     _make_cert(d, "ca", "router", "router")
-    for role in ROLES:
+    for role in ROLES + OTHER_ROLES:
         _make_cert(d, "ca", role, role)
     _make_cert(d, "rogue-ca", "controller", "rogue-controller")
-    (d / "users.txt").write_text("".join(f"{r}:{PASSWORDS[r]}\n" for r in ROLES))
+    (d / "users.txt").write_text("".join(f"{r}:{PASSWORDS[r]}\n" for r in ROLES + OTHER_ROLES))
     endpoint = f"tls/127.0.0.1:{free_loopback_port()}"
     rc = zenoh.Config.from_file(str(TEMPLATES / "router.json5"))
     rc.insert_json5("listen/endpoints", json.dumps([endpoint]))
@@ -250,3 +259,74 @@ def test_plain_tcp_is_not_served(station: Station) -> None:
     c.insert_json5("transport/auth/usrpwd", json.dumps({"user": "controller", "password": PASSWORDS["controller"]}))
     with pytest.raises(zenoh.ZError, match="Unable to connect"):
         zenoh.open(c).close()
+
+
+# ------------------------------------------------------------------ the real processes behind the router
+
+
+def _deployed(template: Path, out: Path, station: Station, role: str) -> Path:
+    """``template`` with only the deployment values replaced: the router endpoint, certificate paths, password."""
+    text = template.read_text(encoding="utf-8")
+    assert "tls/shoepack-router:7447" in text and "/etc/shoepack/tls/" in text, f"{template.name}: placeholders"
+    text = text.replace("tls/shoepack-router:7447", station.endpoint).replace("/etc/shoepack/tls/", f"{station.tls}/")
+    text, passwords = re.subn(r'password: "CHANGE-ME[^"]*"', f'password: "{PASSWORDS[role]}"', text)
+    assert passwords == 1, f"{template.name}: one password placeholder expected, found {passwords}"
+    out.write_text(text.replace("ROLE", role), encoding="utf-8")
+    return out
+
+
+def _await_state(operator: zenoh.Session, name: str, controller: threading.Thread, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert controller.is_alive(), "the controller ended"
+        try:
+            if read_state(operator, SECURED, timeout=1.0)["state"] == name:
+                return
+        except CellControlError:
+            pass  # the controller is still connecting through the router
+        time.sleep(0.02)
+    raise AssertionError(f"the cell was not {name} within {timeout} s")
+
+
+def test_a_pair_packs_through_the_router_with_the_arm_watchdog_on_and_spoofing_is_refused(
+        station: Station, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # Its own cell id: the fake devices of the module's `cell` fixture answer on cell0.
+    # The simulated station (one process: arm, gripper, camera, sim control) and the controller each run
+    # the shipped templates; real time x2 so motions outlast the 0.5 s watchdog: without the controller's
+    # heartbeat reaching the arm through the router, the first long motion ends in a protective stop.
+    devices_config = _deployed(TEMPLATES / "client.json5", tmp_path / "simulator.json5", station, "simulator")
+    controller_config = _deployed(PRODUCTION_ZENOH, tmp_path / "controller.json5", station, "controller")
+    station_toml = tmp_path / "station.toml"
+    station_toml.write_text(f'[station]\ncell_id = "{SECURED.cell_id}"\nsimulated = true\n\n[zenoh]\n'
+                            f'config = "{controller_config.name}"\n\n[perception]\nmode = "oracle"\n\n'
+                            '[timeouts]\ndevice_wait_s = 20.0\n', encoding="utf-8")
+    devices = DeviceProcess(None, "--zenoh-config", str(devices_config), "--cell-id", SECURED.cell_id,
+                            "--time-scale", "2", "--watchdog-s", "0.5", "--seed", "1")
+    operator = station.open("operator")
+    spoofer = station.open("controller")  # the controller's own identity, on a key it may not put
+    seen: list[bytes] = []
+    watcher = operator.declare_subscriber(SECURED.arm_state, lambda s: seen.append(s.payload.to_bytes()))
+    try:
+        assert "zenoh config" in devices.ready_line and "arm watchdog 0.5 s" in devices.ready_line
+        for _ in range(20):
+            spoofer.put(SECURED.arm_state, b'{"schema": "shoepack.arm_state/1", "spoofed": true}')
+        assert _replies(operator, SECURED.arm_reset, b"", timeout=0.5) == []  # an operator cannot reach the arm
+        argv = ["run", "--config", str(station_toml), "--control", "station", "--combo", "side+side-io", "--seed",
+                "1", "--json", "--wait-s", "30"]  # PackML control served through the router, commanded from it
+        result: list[int] = []
+        controller = threading.Thread(target=lambda: result.append(main(argv)), daemon=True)
+        controller.start()
+        for command in ("reset", "start"):
+            _await_state(operator, "Idle" if command == "start" else "Stopped", controller)
+            assert send_command(operator, SECURED, command, timeout=5.0)["ok"], command
+        controller.join(timeout=120.0)
+    finally:
+        watcher.undeclare()
+        spoofer.close()
+        operator.close()
+        assert devices.stop() == 0
+    captured = capsys.readouterr()
+    assert not controller.is_alive() and result == [0], captured.err[-3000:]
+    summary = json.loads(captured.out.splitlines()[0])
+    assert summary["success"] and summary["robot_time_s"] > 2 * 0.5  # motions longer than the watchdog's
+    assert seen and not [s for s in seen if b"spoofed" in s]  # the real arm's states only

@@ -121,8 +121,50 @@ class _BrokenArm(Arm):
 
     def stop(self) -> None: ...
 
+    def reset(self) -> None: ...
+
 
 def test_device_failure_is_an_execution_failure_value() -> None:
     _, gripper = _devices()
     result = execute_plan(_move_plan(HOME, HOME + 0.1), _BrokenArm(), gripper)
     assert result.status is SkillStatus.EXECUTION_FAILURE and "no arm answers" in result.message
+
+
+class _LateMotionArm(SimArm):
+    """A sim arm whose worker sends its motion only after the first stop: the race a cancel must survive.
+
+    ``read_state`` (the executor reads it just before each execute, after its look at the cancel flag)
+    blocks the worker until a stop has arrived while the arm was still idle.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(ROBOT, EmptyWorld(), SimClock(1.0))
+        self.worker_waits = threading.Event()
+        self.first_stop = threading.Event()
+
+    def read_state(self) -> JointState:
+        if threading.current_thread().name.startswith("skill-") and not self.first_stop.is_set():
+            self.worker_waits.set()
+            self.first_stop.wait(5.0)
+        return super().read_state()
+
+    def stop(self) -> None:
+        self.first_stop.set()
+        super().stop()
+
+
+def test_cancel_halts_a_motion_sent_just_after_its_first_stop() -> None:
+    arm = _LateMotionArm()
+    arm.connect()
+    gripper = SimGripper(EmptyWorld(), arm, settle_s=0.0)
+    gripper.connect()
+    long_move = _move_plan(HOME, HOME + np.array([1.5, 0.0, 0.0, 0.0, 0.0, 0.0]))  # several seconds
+    run = PlanExecution(long_move, arm, gripper)
+    run.start()
+    assert arm.worker_waits.wait(5.0)  # the worker has passed its cancel check and is about to execute
+    assert run.cancel() is True  # the first stop finds the arm idle; the motion that follows is stopped too
+    result = run.poll()
+    assert result is not None and result.status is SkillStatus.CANCELED
+    assert arm.last_motion is not None and arm.last_motion.outcome == "stopped"
+    assert not arm.is_moving and 0 < result.robot_time_s < long_move.steps[0].duration
+    arm.close()

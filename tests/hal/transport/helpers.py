@@ -47,9 +47,11 @@ def ramp(q0: Sequence[float], delta: Sequence[float], duration: float, n: int = 
 class DeviceProcess:
     """`cell devices --sim` in a child process; always stopped by the test that started it."""
 
-    def __init__(self, endpoint: str, *extra: str, ready_timeout: float = 30.0) -> None:
+    def __init__(self, endpoint: str | None, *extra: str, ready_timeout: float = 30.0) -> None:
+        """``endpoint`` None: ``extra`` says where the devices serve (``--zenoh-config FILE``)."""
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen([*DEVICES_COMMAND, "--endpoint", endpoint, *extra], cwd=REPO, env=env,
+        where = () if endpoint is None else ("--endpoint", endpoint)
+        self.proc = subprocess.Popen([*DEVICES_COMMAND, *where, *extra], cwd=REPO, env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.ready_line = self._wait_ready(ready_timeout)
 

@@ -131,6 +131,24 @@ def test_protective_stop_refuses_execute_until_reset(served: Served) -> None:
     assert len(served.world.motions) == 1
 
 
+def test_an_emergency_stop_is_cleared_over_arm_reset_and_a_refused_reset_says_why(served_realtime: Served) -> None:
+    s = served_realtime
+    s.station.arm.emergency_stop()
+    assert s.arm.read_state_since(time.time(), 5.0).mode is ArmMode.EMERGENCY_STOP
+    s.arm.reset()  # the operator's reset, over arm/reset
+    assert s.arm.read_state().mode is ArmMode.IDLE  # at once: no older sample shows the stop again
+    q = s.arm.read_state().q
+    moving = threading.Thread(target=lambda: s.arm.execute(ramp(q, DELTA, 1.0)), daemon=True)
+    moving.start()
+    deadline = time.monotonic() + 5.0
+    while not s.station.arm.is_moving and time.monotonic() < deadline:
+        time.sleep(0.002)
+    with pytest.raises(CommandRefusedError, match="arm/reset refused: cannot reset while a motion is running"):
+        s.arm.reset()
+    moving.join(timeout=10.0)
+    assert not moving.is_alive() and len(s.world.motions) == 1  # the motion was not disturbed by the refusal
+
+
 def test_client_misuse_and_absent_device_raise_typed_errors(served: Served) -> None:
     lonely = ZenohArm(served.client_session, KeySpace("nobody"))
     with pytest.raises(DeviceNotConnectedError):
