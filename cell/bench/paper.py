@@ -1,48 +1,44 @@
-"""The paper's figures the benchmark compares against.
+"""The paper's figures the benchmark compares against, in the shapes its report reads.
 
-A copy of ../shared/reference/paper_tables.json kept in the package, because an installed controller
-has no shared/ beside it; tests/cell/test_bench_paper.py keeps the copy equal to the source.
+Read from the package's one copy of the paper's tables (:mod:`hal.sim.paper`).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-PACKING_COLUMNS = ("sandal", "sports", "leather", "high_heel")
+from hal.sim.paper import table
+
+_PACKING = table("packing_success_of_10")
+_COUNTS = table("toppling_counts_to_placeable")
+_COMBOS: tuple[str, ...] = tuple(_COUNTS["combinations"])
+PACKING_COLUMNS: tuple[str, ...] = tuple(_PACKING["columns"])
 
 PACKING_SUCCESS_OF_10: dict[str, tuple[int | None, ...]] = {
-    "top+side": (10, 10, 10, 9),
-    "top+top": (10, 9, 9, 9),
-    "top+bottom": (10, 8, None, None),
-    "side+side-io": (8, 9, 8, 4),
-    "side+side-same": (8, 8, 5, 2),
-    "side+bottom": (7, 8, None, None),
-    "bottom+bottom": (7, 7, None, None),
-}
+    combo: tuple(row) for combo, row in _PACKING.items() if combo in _COMBOS}
+"""The paper's Table of packing success per combination (its row order), one count per PACKING_COLUMNS shoe."""
 
 TOPPLING_COUNTS: dict[str, dict[str, int]] = {
-    "with_contact": {"top+top": 1, "top+side": 0, "top+bottom": 1, "side+side-same": 1, "side+side-io": 0,
-                     "side+bottom": 1, "bottom+bottom": 2},
-    "without_contact": {"top+top": 2, "top+side": 1, "top+bottom": 2, "side+side-same": 2, "side+side-io": 0,
-                        "side+bottom": 1, "bottom+bottom": 2},
-}
+    ours: dict(zip(_COMBOS, _COUNTS[theirs], strict=True))
+    for ours, theirs in (("with_contact", "with_contact_method"), ("without_contact", "without_contact_method"))}
 
-TOPPLING_SUCCESS_OF_10: dict[str, dict[str, int | None]] = {
-    "sports": {"bottom2side": 9, "side2top": 9, "top2side": 10},
-    "high_heel": {"bottom2side": None, "side2top": 1, "top2side": 9},
-    "leather": {"bottom2side": None, "side2top": 10, "top2side": 7},
-    "sandal": {"bottom2side": 8, "side2top": 10, "top2side": 10},
-}
+TOPPLING_SUCCESS_OF_10: dict[str, dict[str, int | None]] = table("toppling_success_of_10")
 
-CONTACT_OFFSETS_MM = (5, 10, 15, 20, 25)
-CONTACT_FIRST_SHOE_OF_10: dict[str, tuple[int, ...]] = {
-    "sports": (8, 6, 6, 8, 10), "high_heel": (9, 9, 8, 10, 8), "leather": (10, 9, 6, 8, 9), "sandal": (7, 9, 9, 4, 9)}
-CONTACT_SECOND_SHOE_PERCENT: dict[str, float | None] = {"sports": 90.0, "sandal": 96.0, "high_heel": None,
-                                                        "leather": None}
+_CONTACT_FIRST = table("contact_reorientation_first_shoe_of_10")
+CONTACT_OFFSETS_MM: tuple[int, ...] = tuple(_CONTACT_FIRST["offsets_mm"])
+CONTACT_FIRST_SHOE_OF_10: dict[str, tuple[int, ...]] = {shoe: tuple(_CONTACT_FIRST[shoe]) for shoe in PACKING_COLUMNS}
+CONTACT_SECOND_SHOE_PERCENT: dict[str, float | None] = {
+    shoe: float(value) if isinstance(value, (int, float)) else None
+    for shoe, value in table("contact_reorientation_second_shoe_total_percent").items()}
+"""None where the paper gives the figure only in a plot."""
 
-PERCEPTION: dict[str, Any] = {"keypoint_error": 0.01774,
-                              "state_precision": {"top": 0.9565, "side": 0.9722, "bottom": 1.0},
-                              "yaw_error_deg": 1.0921, "roll_error_deg": 4.2632, "fps": 36.0}
+_PERCEPTION = table("perception")
+PERCEPTION: dict[str, Any] = {
+    "keypoint_error": _PERCEPTION["keypoint_mean_dimensionless_error"],
+    "state_precision": {k: v for k, v in _PERCEPTION["state_precision"]["KeypointNet"].items() if k != "weighted"},
+    "yaw_error_deg": _PERCEPTION["orientation_top_state_deg"]["KeypointNet"]["yaw"],
+    "roll_error_deg": _PERCEPTION["orientation_top_state_deg"]["KeypointNet"]["roll"],
+    "fps": float(_PERCEPTION["fps"]["KeypointNet_model_rtx3080"])}
 
 
 def paper_packing_rate(combo: str, shoe: str) -> float | None:

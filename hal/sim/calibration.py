@@ -1,6 +1,6 @@
 """Calibration of the section simulator against the paper's reorientation experiments.
 
-The paper (Dong et al., tables in /work/shared/reference/paper_tables.json) measured, on hardware,
+The paper (Dong et al., its tables shipped in hal/sim/paper_tables.json) measured, on hardware,
 how often each toppling primitive reached its target state (10 trials per shoe type and transition)
 and how often a contact release over the box edge tipped a top-state shoe onto its side with Z away
 from the wall, per release offset, as first and as second shoe. This module re-runs those
@@ -11,8 +11,7 @@ compares. It is the library behind ``scripts/calibrate_sim.py`` and ``cell bench
 Every cell draws from its own generator, seeded by ``(seed, crc32(cell key))``: a cell's rate
 depends only on the seed and its own physics, not on which other cells ran before it.
 
-The paper's figures are copied here (hal cannot read cell's data); tests/hal/sim checks the copy
-against paper_tables.json.
+The paper's figures come from :mod:`hal.sim.paper` (the one shipped copy of its tables).
 """
 
 from __future__ import annotations
@@ -23,6 +22,7 @@ from typing import TypedDict
 import numpy as np
 
 from hal.scene import ShoeState
+from hal.sim import paper
 from hal.sim import section as sec
 from hal.sim.catalogue import load_box, load_shoe
 
@@ -33,32 +33,16 @@ TOPPLES: dict[str, tuple[ShoeState, ShoeState]] = {
 }
 """Toppling transitions of the paper: name -> (from state, target state)."""
 
-PAPER_SHOES = ("sports", "high_heel", "leather", "sandal")
-PAPER_TOPPLING_OF_10: dict[str, dict[str, int | None]] = {
-    "sports": {"bottom2side": 9, "side2top": 9, "top2side": 10},
-    "high_heel": {"bottom2side": None, "side2top": 1, "top2side": 9},
-    "leather": {"bottom2side": None, "side2top": 10, "top2side": 7},
-    "sandal": {"bottom2side": 8, "side2top": 10, "top2side": 10},
-}
-"""paper_tables.json toppling_success_of_10 (None: the shoe has no stable bottom state)."""
-PAPER_CONTACT_OFFSETS_MM: tuple[int, ...] = (5, 10, 15, 20, 25)
-PAPER_CONTACT_FIRST_OF_10: dict[str, tuple[int, ...]] = {
-    "sports": (8, 6, 6, 8, 10),
-    "high_heel": (9, 9, 8, 10, 8),
-    "leather": (10, 9, 6, 8, 9),
-    "sandal": (7, 9, 9, 4, 9),
-}
-"""paper_tables.json contact_reorientation_first_shoe_of_10, per offset of PAPER_CONTACT_OFFSETS_MM."""
-PAPER_CONTACT_FIRST_TOTAL_PERCENT: dict[str, float] = {
-    "sports": 76, "high_heel": 88, "leather": 84, "sandal": 76,
-}
-PAPER_CONTACT_SECOND_TOTAL_PERCENT: dict[str, float | str] = {
-    "sports": 90,
-    "sandal": 96,
-    "high_heel": "about the same as first shoe (88), exact value only in a figure",
-    "leather": "no improvement over first shoe (84), exact value only in a figure",
-}
-"""paper_tables.json contact_reorientation_second_shoe_total_percent (text where only a figure has it)."""
+PAPER_SHOES: tuple[str, ...] = tuple(paper.table("shoes"))
+PAPER_TOPPLING_OF_10: dict[str, dict[str, int | None]] = paper.table("toppling_success_of_10")
+"""The paper's toppling_success_of_10 (None: the shoe has no stable bottom state)."""
+_CONTACT_FIRST = paper.table("contact_reorientation_first_shoe_of_10")
+PAPER_CONTACT_OFFSETS_MM: tuple[int, ...] = tuple(_CONTACT_FIRST["offsets_mm"])
+PAPER_CONTACT_FIRST_OF_10: dict[str, tuple[int, ...]] = {shoe: tuple(_CONTACT_FIRST[shoe]) for shoe in PAPER_SHOES}
+"""The paper's contact_reorientation_first_shoe_of_10, per offset of PAPER_CONTACT_OFFSETS_MM."""
+PAPER_CONTACT_FIRST_TOTAL_PERCENT: dict[str, float] = _CONTACT_FIRST["total_percent"]
+PAPER_CONTACT_SECOND_TOTAL_PERCENT: dict[str, float | str] = paper.table("contact_reorientation_second_shoe_total_percent")
+"""The paper's contact_reorientation_second_shoe_total_percent (text where only a figure has it)."""
 
 
 class CalibrationRow(TypedDict):
