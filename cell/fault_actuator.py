@@ -26,7 +26,7 @@ import numpy as np
 import zenoh
 
 from hal.interfaces import CommandRefusedError, DeviceError
-from hal.messages import ArmMode, GripperCommand, GripperState, RgbdFrame
+from hal.messages import ArmMode, GripperCommand, GripperState, MessageError, RgbdFrame, parse_payload
 from hal.transport.clients import DEFAULT_TIMEOUT, _ZenohDevice
 from hal.transport.keys import ARM, CAMERA, GRIPPER, KeySpace
 from hal.transport.serving import Worker, query_worker
@@ -339,11 +339,9 @@ class FaultServer:
 
     def _handle(self, raw: bytes) -> bytes:
         try:
-            request = json.loads(raw)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            return refusal(f"sim/fault: not valid JSON: {exc}")
-        if not isinstance(request, dict) or request.get("schema") != FAULT_SCHEMA:
-            return refusal(f"sim/fault: expected a JSON object with schema {FAULT_SCHEMA!r}")
+            request = parse_payload(raw, FAULT_SCHEMA)
+        except MessageError as exc:
+            return refusal(f"sim/fault: {exc}")
         action = request.get("action")
         try:
             if action == "fire":

@@ -236,7 +236,7 @@ class CellStateMachine:
     def command(self, name: Command | str) -> Result:
         """Apply an operator command; a command not valid now is refused with a reason, nothing changes."""
         try:
-            cmd = Command(name.strip().lower() if isinstance(name, str) else name)
+            cmd = Command(name)  # exactly a command's name: "RESET" or " reset" is not one
         except ValueError:
             valid = ", ".join(c.value for c in Command)
             return Result(False, f"unknown command {name!r}; valid commands: {valid}", self.state)

@@ -27,6 +27,7 @@ import numpy as np
 import zenoh
 
 from hal.interfaces import DeviceError
+from hal.messages import MessageError, parse_payload
 from hal.scene import (COMBINATIONS, BoxPlacement, Handedness, SceneSnapshot, ShoeInScene, ShoePose, ShoeSize,
                        ShoeState, VisibleSide)
 from hal.sim.catalogue.loader import load_box, load_shoe
@@ -143,13 +144,9 @@ class SimWorldServer:
 
     def _reset(self, raw: bytes) -> bytes:
         try:
-            request = json.loads(raw)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            return refusal(f"sim/reset: not valid JSON: {exc}")
-        if not isinstance(request, dict):
-            return refusal("sim/reset: the request must be a JSON object")
-        if request.get("schema") != RESET_SCHEMA:
-            return refusal(f"sim/reset: expected schema {RESET_SCHEMA!r}, got {request.get('schema')!r}")
+            request = parse_payload(raw, RESET_SCHEMA)
+        except MessageError as exc:
+            return refusal(f"sim/reset: {exc}")
         combo, seed = request.get("combo"), request.get("seed")
         if not isinstance(seed, int) or isinstance(seed, bool):
             return refusal(f"sim/reset: seed must be an integer, got {seed!r}")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import struct
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -35,24 +36,43 @@ class MessageError(ValueError):
 
 
 def _finite_vector(name: str, values: Any, length: int) -> tuple[float, ...]:
-    try:
-        seq = [float(v) for v in values]
-    except (TypeError, ValueError) as exc:
-        raise MessageError(f"{name}: expected a list of {length} numbers, got {values!r:.80}") from exc
-    if len(seq) != length:
-        raise MessageError(f"{name}: expected {length} values, got {len(seq)}")
-    for i, v in enumerate(seq):
-        if not math.isfinite(v):
-            raise MessageError(f"{name}[{i}]: value {v} is not finite")
-    return tuple(seq)
+    if isinstance(values, np.ndarray) and values.dtype.kind == "f" and values.shape == (length,):
+        if not np.all(np.isfinite(values)):
+            i = int(np.flatnonzero(~np.isfinite(values))[0])
+            raise MessageError(f"{name}[{i}]: value {values[i]} is not finite")
+        return tuple(float(v) for v in values)
+    if isinstance(values, (str, bytes, dict)) or not isinstance(values, (list, tuple, np.ndarray)):
+        raise MessageError(f"{name}: expected a list of {length} numbers, got {values!r:.80}")
+    if len(values) != length:
+        raise MessageError(f"{name}: expected {length} values, got {len(values)}")
+    return tuple(_finite_number(f"{name}[{i}]", v) for i, v in enumerate(values))
 
 
 def _finite_number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    """A finite real number: true/false and numeric text are wrong types, not numbers."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise MessageError(f"{name}: expected a number, got {value!r:.80}")
-    if not math.isfinite(value):
-        raise MessageError(f"{name}: value {value} is not finite")
-    return float(value)
+    try:
+        number = float(value)
+    except OverflowError:
+        raise MessageError(f"{name}: {value!r:.40}... is too large to be a number") from None
+    if not math.isfinite(number):
+        raise MessageError(f"{name}: value {number} is not finite")
+    return number
+
+
+MAX_INTEGER_DIGITS = 32
+"""Longest integer literal a payload may hold (longer ones are refused before they are converted)."""
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_INTEGER_DIGITS:
+        raise MessageError(f"an integer of {len(text.lstrip('-'))} digits (at most {MAX_INTEGER_DIGITS})")
+    return int(text)
+
+
+def _no_constant(text: str) -> float:
+    raise MessageError(f"{text} is not a JSON number")
 
 
 def parse_payload(payload: bytes | str, expected_schema: str) -> dict[str, Any]:
@@ -60,9 +80,13 @@ def parse_payload(payload: bytes | str, expected_schema: str) -> dict[str, Any]:
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise MessageError(f"payload of {len(payload)} bytes exceeds the limit of {MAX_PAYLOAD_BYTES}")
     try:
-        obj = json.loads(payload)
+        obj = json.loads(payload, parse_int=_bounded_int, parse_constant=_no_constant)
+    except MessageError as exc:
+        raise MessageError(f"payload refused: {exc}") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise MessageError(f"payload is not valid JSON: {exc}") from exc
+    except RecursionError:
+        raise MessageError("payload refused: its arrays or objects are nested too deep") from None
     if not isinstance(obj, dict):
         raise MessageError(f"payload must be a JSON object, got {type(obj).__name__}")
     schema = obj.get("schema")

@@ -81,7 +81,7 @@ def test_valid_command_changes_state_and_publishes(rig: Rig) -> None:
     assert rig.commands == [("reset", True)]
     rig.machine.state_complete()  # the runtime finished resetting
     assert rig.next_sample(lambda s: s["state"] == "Idle")["allowed_commands"] == ["start", "stop", "abort"]
-    assert send_command(rig.client, KEYS, "START", timeout=WAIT_S)["state"] == "Starting"
+    assert send_command(rig.client, KEYS, "start", timeout=WAIT_S)["state"] == "Starting"
 
 
 def test_invalid_command_refused_and_nothing_changes(rig: Rig) -> None:
@@ -100,6 +100,10 @@ def test_invalid_command_refused_and_nothing_changes(rig: Rig) -> None:
     (b'{"schema": "shoepack.cell_command/1"}', "command: expected a command name"),
     (b'{"schema": "shoepack.cell_command/1", "command": 7}', "command: expected a command name"),
     (b'{"schema": "shoepack.cell_command/1", "command": "fly"}', "unknown command 'fly'"),
+    (b'{"schema": "shoepack.cell_command/1", "command": "HOLD"}', "unknown command 'HOLD'"),
+    (b'{"schema": "shoepack.cell_command/1", "command": ' + b"1" * 5000 + b"}", "5000 digits"),
+    (b'{"schema": "shoepack.cell_command/1", "command": ' + b"[" * 100_000 + b"]" * 100_000 + b"}",
+     "nested too deep"),
     (b"", "not valid JSON"),
 ])
 def test_malformed_command_gets_an_error(rig: Rig, payload: bytes, needle: str) -> None:

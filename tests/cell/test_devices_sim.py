@@ -66,7 +66,9 @@ def test_the_snapshot_survives_the_trip_exactly(served: tuple[SimulatedCell, zen
 @pytest.mark.parametrize(("payload", "expected"), [
     (b"not json", "not valid JSON"),
     (b"[1]", "must be a JSON object"),
-    (json.dumps({"schema": "shoepack.sim_reset/2", "combo": "top+top", "seed": 1}).encode(), "expected schema"),
+    (json.dumps({"schema": "shoepack.sim_reset/2", "combo": "top+top", "seed": 1}).encode(),
+     "unsupported schema version"),
+    (b'{"schema": "shoepack.sim_reset/1", "seed": ' + b"[" * 100_000 + b"]" * 100_000 + b"}", "nested too deep"),
     (json.dumps({"schema": "shoepack.sim_reset/1", "combo": "top+top", "seed": "1"}).encode(), "seed must be"),
     (json.dumps({"schema": "shoepack.sim_reset/1", "combo": "bottom+bottom", "seed": 1}).encode(),
      "'bottom+bottom' is not possible for shoe type 'high_heel'"),

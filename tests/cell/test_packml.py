@@ -103,8 +103,10 @@ def test_unknown_command_and_state_named() -> None:
     r = m.command("launch")
     assert not r.ok and "unknown command 'launch'" in r.reason and "start" in r.reason
     assert m.state is S.STOPPED
-    assert m.command("  START ").ok is False  # case/space tolerated, but start is not valid in Stopped
-    assert "not valid in state Stopped" in m.command("Start").reason
+    assert "not valid in state Stopped" in m.command("start").reason
+    for spelled in ("RESET", "Reset", " reset", "reset\n"):  # a command is its exact name, nothing like it
+        r = m.command(spelled)
+        assert not r.ok and f"unknown command {spelled!r}" in r.reason and m.state is S.STOPPED
     with pytest.raises(ValueError, match="unknown PackML state 'Running'"):
         CellStateMachine(initial="Running")
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from hal.messages import MAX_PAYLOAD_BYTES, JointTrajectory
+from hal.messages import MAX_PAYLOAD_BYTES, GripperCommand, JointTrajectory
 from hal.robot import HOME_Q
 from tests.hal.transport.conftest import Served
 from tests.hal.transport.helpers import ramp
@@ -32,7 +32,8 @@ def _json(points: Any, schema: str = SCHEMA) -> bytes:
 
 # name -> (payload builder from the current q, text the error must contain)
 CASES: dict[str, tuple[Callable[[list[float]], bytes], str]] = {
-    "nan": (lambda q: _json([{"t": 0, "q": q}, {"t": 1, "q": _with(q, 1, float("nan"))}]), "not finite"),
+    "nan": (lambda q: _json([{"t": 0, "q": q}, {"t": 1, "q": _with(q, 1, float("nan"))}]),
+            "NaN is not a JSON number"),
     "inf": (lambda q: _json([{"t": 0, "q": q}, {"t": 1, "q": q}]).replace(b"1, \"q\"", b"1e999, \"q\""),
             "not finite"),
     "wrong_joint_count": (lambda q: _json([{"t": 0, "q": q[:5]}]), "expected 6 values"),
@@ -59,6 +60,16 @@ CASES: dict[str, tuple[Callable[[list[float]], bytes], str]] = {
     "binary_garbage": (lambda q: bytes(range(256)), "not valid JSON"),
     "empty_payload": (lambda q: b"", "not valid JSON"),
     "oversized_payload": (lambda q: b" " * (MAX_PAYLOAD_BYTES + 1) + _json([{"t": 0, "q": q}]), "exceeds the limit"),
+    "joint_value_as_text": (lambda q: _json([{"t": 0, "q": _with(q, 0, str(q[0]))}]), "points[0].q[0]: expected a number"),
+    "joint_value_as_boolean": (lambda q: _json([{"t": 0, "q": q}, {"t": 1, "q": _with(q, 5, True)}]),
+                               "points[1].q[5]: expected a number, got True"),
+    "velocities_as_text": (lambda q: _json([{"t": 0, "q": q, "qd": ["0"] * 6}]), "expected a number, got '0'"),
+    "time_as_text": (lambda q: _json([{"t": "0", "q": q}]), "expected a number"),
+    "integer_of_400_digits": (lambda q: _json([{"t": 0, "q": q}, {"t": 10 ** 399, "q": q}]), "400 digits"),
+    "integer_of_5000_digits": (lambda q: _json([{"t": 0, "q": q}]).replace(b'"t": 0', b'"t": ' + b"9" * 5000),
+                               "5000 digits"),
+    "nested_100000_deep": (lambda q: _json([{"t": 0, "q": q}]).replace(b'"t": 0', b'"t": ' + b"[" * 100_000
+                                                                         + b"]" * 100_000), "nested too deep"),
     "first_point_away_from_current_q": (lambda q: _json([{"t": 0, "q": _with(q, 4, q[4] + 0.1)},
                                                          {"t": 1, "q": _with(q, 4, q[4] + 0.1)}]),
                                         "away from the arm's current position"),
@@ -105,3 +116,18 @@ def test_bad_trajectory_is_refused_by_the_sim_arm_itself_without_a_server() -> N
             with pytest.raises(CommandRefusedError, match=expected):
                 arm.execute(traj)
         assert arm.read_state().q == tuple(Q0) and world.motions == []
+
+
+@pytest.mark.parametrize(("payload", "expected"), [
+    (b'{"schema": "shoepack.gripper_command/1", "close": "true"}', "close: expected true or false"),
+    (b'{"schema": "shoepack.gripper_command/1", "close": true, "pressure": "1"}', "pressure: expected a number"),
+    (b'{"schema": "shoepack.gripper_command/1", "close": true, "pressure": ' + b"1" * 400 + b"}", "400 digits"),
+    (b'{"schema": "shoepack.gripper_command/1", "close": ' + b"[" * 100_000 + b"]" * 100_000 + b"}",
+     "nested too deep"),
+])
+def test_bad_gripper_commands_are_refused_by_name_and_the_gripper_keeps_serving(
+        served: Served, payload: bytes, expected: str) -> None:
+    reply = _raw_execute(served.client_session, served.keys.gripper_command, payload)
+    assert reply["ok"] is False and expected in reply["error"], reply
+    assert served.world.gripper_calls == []
+    assert served.gripper.command(GripperCommand(close=True)).closed  # still serving
