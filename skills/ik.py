@@ -29,6 +29,10 @@ class UnreachableError(Exception):
             f"tool z ({p[0, 2]:.2f}, {p[1, 2]:.2f}, {p[2, 2]:.2f}); best residual {residual:.4f}"
         )
         super().__init__(msg + (f" ({why})" if why else ""))
+        self.why = why
+
+    def __reduce__(self) -> tuple[type[UnreachableError], tuple[NDArray[np.float64], float, str]]:
+        return type(self), (self.pose, self.residual, self.why)  # survives a worker process's pickling
 
 
 def _default_seeds() -> tuple[NDArray[np.float64], ...]:

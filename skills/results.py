@@ -42,6 +42,9 @@ class SkillPlanningError(Exception):
         self.status = status
         self.message = message
 
+    def __reduce__(self) -> tuple[type[SkillPlanningError], tuple[SkillStatus, str]]:
+        return type(self), (self.status, self.message)  # survives a worker process's pickling
+
     def as_result(self) -> SkillResult:
         return SkillResult(self.status, self.message)
 

@@ -40,6 +40,9 @@ class TreeFileError(ValueError):
         self.problems = problems
         super().__init__("\n".join(str(p) for p in problems))
 
+    def __reduce__(self) -> tuple[type[TreeFileError], tuple[list[Problem]]]:
+        return type(self), (self.problems,)  # survives a worker process's pickling
+
 
 @dataclass(frozen=True)
 class NodeSpec:

@@ -36,13 +36,28 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 
 def run(args: argparse.Namespace) -> int:
-    from cell.bench import report, suites
-    from cell.bench.runner import run_trials
-    from cell.bench.store import ResultStore
+    """Exit 0 with the report written; 2 for bad input (a shoe type, a file); 1 when a trial failed or hung."""
+    from cell.bench.runner import TrialError
 
     if args.trials < 1:
         print("cell bench: --trials must be at least 1", file=sys.stderr)
         return 2
+    try:
+        return _run(args)
+    except (ValueError, FileNotFoundError) as exc:  # a catalogue entry, a tree file, a combination
+        print(f"cell bench: {exc}", file=sys.stderr)
+        return 2
+    except (TrialError, TimeoutError) as exc:
+        print(f"cell bench: {exc}; the trials that ended are kept in {args.out}/results.jsonl (a rerun resumes)",
+              file=sys.stderr)
+        return 1
+
+
+def _run(args: argparse.Namespace) -> int:
+    from cell.bench import report, suites
+    from cell.bench.runner import run_trials
+    from cell.bench.store import ResultStore
+
     shoes = tuple(args.shoes.split(",")) if args.shoes else suites.PAPER_SHOES
     combos = tuple(args.combos.split(",")) if args.combos else None
     args.out.mkdir(parents=True, exist_ok=True)

@@ -272,8 +272,10 @@ class CellWorld:
             result = sec.run_episode(self.shoe_model, start, params, handedness=shoe.handedness)
         self.last_result = result
         self._apply(shoe, frame, result.pose, centre)
-        if first_index is not None and result.first_pose is not None:
-            self._apply(self._shoes[first_index], frame, result.first_pose, centre, keep_x=True)
+        if first_index is not None and result.first_pose is not None:  # the drop moved the first shoe too
+            moved = self._shoes[first_index]
+            self._apply(moved, frame, result.first_pose, centre, keep_x=True)
+            moved.in_box = self._inside_box(moved)
         shoe.in_box = self._inside_box(shoe)
         self.events.append({"event": "release", "shoe": shoe.name, "state": result.label,
                             "placement": result.placement, "in_box": shoe.in_box})

@@ -5,7 +5,7 @@ from typing import Any
 
 import pytest
 
-from cell.bench.runner import run_trials
+from cell.bench.runner import TrialError, run_trials
 from cell.bench.store import ResultStore
 
 CALLS: list[int] = []
@@ -43,3 +43,50 @@ def test_parallel_jobs_match_serial(tmp_path: Path) -> None:
     store = ResultStore(tmp_path / "r.jsonl")
     assert run_trials(specs, square, store, jobs=2, progress=False) == 5
     assert {r["spec"]["n"]: r["result"]["value"] for r in store.records()} == {n: n * n for n in range(5)}
+
+
+class _Unpicklable(Exception):
+    """An error a worker cannot send back as it is (two required arguments, as CatalogueError had)."""
+
+    def __init__(self, file: str, problem: str) -> None:
+        super().__init__(f"{file}: {problem}")
+
+
+def clog(spec: dict[str, Any]) -> dict[str, Any]:
+    if spec["n"] == 2:
+        raise _Unpicklable("shoes/clog.yaml", "no such shoe file")
+    return {"value": spec["n"]}
+
+
+def stall(spec: dict[str, Any]) -> dict[str, Any]:
+    import time
+
+    time.sleep(30.0 if spec["n"] == 1 else 0.0)
+    return {"value": spec["n"]}
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_an_error_in_a_trial_ends_the_run_naming_the_trial_and_the_error(tmp_path: Path, jobs: int) -> None:
+    store = ResultStore(tmp_path / "r.jsonl")
+    with pytest.raises(TrialError, match=r"trial \{'n': 2\} failed: _Unpicklable: shoes/clog.yaml: no such shoe file"):
+        run_trials([{"n": n} for n in range(4)], clog, store, jobs=jobs, progress=False)
+    assert {r["spec"]["n"] for r in store.records()} <= {0, 1, 3}  # what ended before is kept for a rerun
+
+
+def test_a_worker_that_hangs_ends_the_run_after_the_wait(tmp_path: Path) -> None:
+    with pytest.raises(TimeoutError, match="no trial of trials ended within 2.0 s"):
+        run_trials([{"n": n} for n in range(3)], stall, ResultStore(tmp_path / "r.jsonl"), jobs=2, progress=False,
+                   wait_s=2.0)
+
+
+def test_the_catalogue_and_tree_errors_survive_pickling() -> None:
+    import pickle
+
+    from hal.sim.catalogue.loader import CatalogueError
+    from skills.results import SkillPlanningError, SkillStatus
+    from trees.loader import TreeFileError
+
+    for error in (CatalogueError("shoes/clog.yaml", "(file)", "no such shoe file"),
+                  SkillPlanningError(SkillStatus.PLANNING_FAILURE, "no motion"), TreeFileError([])):
+        again = pickle.loads(pickle.dumps(error))
+        assert type(again) is type(error) and str(again) == str(error)

@@ -30,5 +30,6 @@ def test_packing_specs_carry_the_perception_and_a_keypointnet_trial_reports_a_pa
     specs = packing_specs(1, 3, ("sports",), ("side+side-io",), "keypointnet")
     assert {s["perception"] for s in specs} == {"keypointnet"} and len(specs) == 2  # closed and open loop
     summary = pack_trial(specs[0])
-    assert summary["combo"] == "side+side-io" and summary["steps"]
-    assert summary["success"] or summary["failure"], "a pair that is not packed says why"
+    assert summary["combo"] == "side+side-io" and "final" not in summary  # outcomes, not world dumps
+    assert summary["success"] is True and summary["failure"] is None  # this pair packs through the camera
+    assert [s["skill"] for s in summary["steps"]] == ["place_first", "place_second"]

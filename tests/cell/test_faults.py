@@ -61,10 +61,10 @@ def test_a_physical_fault_is_recovered_by_the_tree_with_a_retry(fault: str, comb
     assert machine.state is State.COMPLETE
 
 
-def test_a_topple_overshoot_fires_at_the_topple_and_the_pair_still_ends_packed_or_named() -> None:
+def test_a_topple_overshoot_fires_at_the_topple_and_the_pair_still_packs() -> None:
     summaries, injector, machine, _ = _run(_station(), "topple_overshoot", "top+top")
     assert [(f.name, f.skill) for f in injector.fired] == [("topple_overshoot", "topple_top")]
-    assert summaries[0]["success"] or summaries[0]["failure"]
+    assert summaries[0]["success"] is True, summaries[0]["failure"]  # the closed loop absorbs the overshoot
     assert machine.state is State.COMPLETE
 
 
@@ -146,7 +146,7 @@ def _stop_test(fault: str, expect: State, recover: Callable[[Any, FaultInjector]
     if expect in (State.HELD, State.SUSPENDED):  # the same pair resumed: no world reset, one summary
         assert resets == ["side+side-io", "side+side-io"]
         assert [i["state"] for i in first["interruptions"]] == [expect.value]
-        assert first["success"] or first["failure"]
+        assert first["success"] is True, first["failure"]  # the resumed pair is packed from where it was left
         assert [s["skill"] for s in first["steps"]].count("resume") == 1
     else:  # an aborted pair ends (aborted); after clear, reset and start the next pair packs
         assert first["halt_reason"] and not first["success"]

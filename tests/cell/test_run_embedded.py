@@ -77,19 +77,18 @@ def test_record_writes_frames_with_keypoints_tree_snapshots_and_the_summary(tmp_
 
 
 def test_by_default_keypointnet_drives_a_pair_through_the_camera(capsys: pytest.CaptureFixture[str]) -> None:
-    """The default is the camera pipeline: capture over zenoh -> KeypointNet -> tree, end to end. How
-    often it packs is the bench's number (`cell bench packing --perception keypointnet`), not this
-    test's; a pair it does not pack must say why, and the note about oracle perception is not shown."""
+    """The default is the camera pipeline: capture over zenoh -> KeypointNet -> tree, end to end: this seeded
+    pair packs (how often the camera packs in general is the bench's number, `cell bench packing
+    --perception keypointnet`), and the note about oracle perception is not shown."""
     assert shipped_weights() is not None
     rc = main(["run", "--combo", "side+side-io", "--seed", "3", "--json"])
     captured = capsys.readouterr()
     summary = json.loads(captured.out.splitlines()[0])
     assert_design_layout(summary)
     assert "perception keypointnet" in captured.err and "ground-truth keypoints" not in captured.err
-    assert rc == (0 if summary["success"] else 1)
-    assert summary["success"] or summary["failure"], "a pair that is not packed says why"
-    assert summary["steps"][-1]["skill"] == "go_home" or summary["success"]
-    assert summary["success"] == summary["final"]["checks"]["packed"]  # the tree claims only what is true
+    assert rc == 0 and summary["success"] and summary["failure"] is None  # this pair packs through the camera
+    assert summary["final"]["checks"]["packed"] and [s["skill"] for s in summary["steps"]] == \
+        ["place_first", "place_second"]
 
 
 def test_oracle_perception_says_what_it_is(capsys: pytest.CaptureFixture[str]) -> None:

@@ -33,6 +33,9 @@ class CatalogueError(ValueError):
         self.key = key
         self.problem = problem
 
+    def __reduce__(self) -> tuple[type[CatalogueError], tuple[str, str, str]]:
+        return type(self), (self.file, self.key, self.problem)  # survives a worker process's pickling
+
 
 @dataclass(frozen=True)
 class MaterialSpread:

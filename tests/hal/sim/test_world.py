@@ -112,10 +112,60 @@ def test_checks_of_the_packed_arrangement() -> None:
     checks = world.checks()
     assert checks["both_in_box"] and checks["first_z_opposite_box_y"] and checks["x_axes_opposite"]
     assert checks["both_side"]
-    sides = {s.visible_side for s in world.snapshot().shoes}
-    assert checks["inside_outside"] == (sides == {VisibleSide.INSIDE, VisibleSide.OUTSIDE})
-    assert checks["packed"] == all(v for k, v in checks.items() if k != "packed")
+    # a left shoe's outside is its local +Y, here pointing up; the right shoe's outside (-Y) points down
     assert left is Handedness.LEFT
+    assert [s.visible_side for s in world.snapshot().shoes] == [VisibleSide.OUTSIDE, VisibleSide.INSIDE]
+    assert checks["inside_outside"] is True and checks["packed"] is True
+    # the second shoe turned over (180 deg about its X): it shows its outside too, and the pair is not packed
+    world.place_shoe(1, ShoePose.from_matrix(np.array([box.center[0], y_c + 0.003, shoe.width / 2 + 0.003]),
+                                             np.array([[-1.0, 0, 0], [0, 0, -1.0], [0, -1.0, 0]])))
+    assert [s.visible_side for s in world.snapshot().shoes] == [VisibleSide.OUTSIDE, VisibleSide.OUTSIDE]
+    turned = world.checks()
+    assert turned["inside_outside"] is False and turned["packed"] is False and turned["both_side"] is True
     flipped = ShoePose.from_matrix(np.array(second.position), np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]))
     world.place_shoe(1, flipped)
     assert not world.checks()["x_axes_opposite"] and not world.checks()["packed"]
+
+
+def test_a_first_shoe_the_drop_moves_out_of_the_box_is_no_longer_counted_in_it(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The release simulates the first shoe as an obstacle and moves it; its in_box follows where it ends."""
+    from dataclasses import replace
+
+    from hal.sim import section as sec
+
+    world = make_world()
+    world.reset("top+side")
+    box, shoe = world.box, world.shoe_model
+    first = next(i for i, s in enumerate(world.snapshot().shoes) if s.state is ShoeState.SIDE)
+    y_b = box.center[1] + box.size[1] / 2
+    world.place_shoe(first, ShoePose.from_matrix(np.array([box.center[0], y_b - 0.003, shoe.width / 2 + 0.003]),
+                                                 np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])))
+    assert world.snapshot().shoes[first].in_box
+    real = sec.run_episode
+    thrown: list[sec.SectionPose] = []
+
+    def first_thrown_out(*args: object, **kwargs: object) -> sec.SectionResult:
+        result = real(*args, **kwargs)  # type: ignore[arg-type]
+        if result.first_pose is None:  # an episode without the first shoe in it (a push while carrying)
+            return result
+        thrown.append(replace(result.first_pose, y=result.first_pose.y + 0.6))
+        return replace(result, first_pose=thrown[-1])
+
+    monkeypatch.setattr(sec, "run_episode", first_thrown_out)
+    index = 1 - first
+    q = np.array(HOME_Q)
+    tcp = ROBOT.tcp_pose(q)
+    hand = world.snapshot().shoes[index].handedness
+    z0 = world.snapshot().shoes[index].pose.position[2]
+    world.place_shoe(index, ShoePose.on_table(tcp[0, 3], tcp[1, 3], 0.0, ShoeState.TOP, None, hand, z=z0))
+    top = float(world._world_hull(world._shoes[index])[:, 2].max())
+    q = move(world, q, ik(q, [tcp[0, 3], tcp[1, 3], top - 0.01]))
+    assert world.on_gripper(True, q)
+    q = move(world, q, ik(q, [0.55, 0.20, 0.30]), 1.5)
+    p_c = box.keypoints()["P_C"]
+    q = move(world, q, ik(q, [p_c[0], p_c[1] + 0.010, box.size[2] + 0.003 + 0.0015 + (top - 0.01) - z0]))
+    world.on_gripper(False, q)
+    assert thrown, "the drop did not simulate the first shoe"
+    assert world.snapshot().shoes[first].in_box is False
+    assert world.checks()["both_in_box"] is False
