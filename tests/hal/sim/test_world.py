@@ -60,13 +60,13 @@ def test_no_bottom_state_combinations_refused() -> None:
         make_world("high_heel").reset("top+bottom")
 
 
-def test_grasp_carry_release_on_the_rim_reorients_into_the_box() -> None:
-    """The second-shoe target: a top-state shoe released ~10 mm inside wall C tips in with Z towards B."""
-    world = make_world()
-    world.reset("top+side")
+def _drop_top_shoe_at_p_c(world: CellWorld, index: int) -> bool:
+    """Grasp shoe ``index`` as a top shoe under the home TCP, carry it up and release it ~10 mm inside wall C.
+
+    Returns whether the gripper still holds something after the release (it should not).
+    """
     q = np.array(HOME_Q)
     tcp = ROBOT.tcp_pose(q)
-    index = next(i for i, s in enumerate(world.snapshot().shoes) if s.state is ShoeState.TOP)
     hand = world.snapshot().shoes[index].handedness
     z0 = world.snapshot().shoes[index].pose.position[2]
     world.place_shoe(index, ShoePose.on_table(tcp[0, 3], tcp[1, 3], 0.0, ShoeState.TOP, None, hand, z=z0))
@@ -80,10 +80,18 @@ def test_grasp_carry_release_on_the_rim_reorients_into_the_box() -> None:
     box = world.box
     p_c = box.keypoints()["P_C"]
     q = move(world, q, ik(q, [p_c[0], p_c[1] + 0.010, box.size[2] + 0.003 + 0.0015 + grip_dz]))
-    assert not world.on_gripper(False, q)
+    return world.on_gripper(False, q)
+
+
+def test_grasp_carry_release_on_the_rim_reorients_into_the_box() -> None:
+    """The second-shoe target: a top-state shoe released ~10 mm inside wall C tips in with Z towards B."""
+    world = make_world()
+    world.reset("top+side")
+    index = next(i for i, s in enumerate(world.snapshot().shoes) if s.state is ShoeState.TOP)
+    assert not _drop_top_shoe_at_p_c(world, index)
     shoe = world.snapshot().shoes[index]
     assert shoe.in_box and shoe.state is ShoeState.SIDE
-    assert float(shoe.pose.z_axis @ box.y_axis) > 0.7
+    assert float(shoe.pose.z_axis @ world.box.y_axis) > 0.7
 
 
 def test_gripper_far_from_a_shoe_grasps_nothing() -> None:
@@ -153,19 +161,7 @@ def test_a_first_shoe_the_drop_moves_out_of_the_box_is_no_longer_counted_in_it(
         return replace(result, first_pose=thrown[-1])
 
     monkeypatch.setattr(sec, "run_episode", first_thrown_out)
-    index = 1 - first
-    q = np.array(HOME_Q)
-    tcp = ROBOT.tcp_pose(q)
-    hand = world.snapshot().shoes[index].handedness
-    z0 = world.snapshot().shoes[index].pose.position[2]
-    world.place_shoe(index, ShoePose.on_table(tcp[0, 3], tcp[1, 3], 0.0, ShoeState.TOP, None, hand, z=z0))
-    top = float(world._world_hull(world._shoes[index])[:, 2].max())
-    q = move(world, q, ik(q, [tcp[0, 3], tcp[1, 3], top - 0.01]))
-    assert world.on_gripper(True, q)
-    q = move(world, q, ik(q, [0.55, 0.20, 0.30]), 1.5)
-    p_c = box.keypoints()["P_C"]
-    q = move(world, q, ik(q, [p_c[0], p_c[1] + 0.010, box.size[2] + 0.003 + 0.0015 + (top - 0.01) - z0]))
-    world.on_gripper(False, q)
+    _drop_top_shoe_at_p_c(world, 1 - first)
     assert thrown, "the drop did not simulate the first shoe"
     assert world.snapshot().shoes[first].in_box is False
     assert world.checks()["both_in_box"] is False
