@@ -141,11 +141,9 @@ def test_perceive_runs_on_a_worker_and_update_only_polls() -> None:
     leaf = Perceive(name="Perceive")
     leaf.setup()
     try:
-        t0 = time.monotonic()
         leaf.tick_once()
         leaf.tick_once()
-        assert time.monotonic() - t0 < 0.5  # neither tick waited for the capture
-        assert leaf.status == Status.RUNNING
+        assert not release.is_set() and leaf.status == Status.RUNNING  # both ticks returned, the capture waits
         release.set()
         for _ in range(500):
             leaf.tick_once()

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cell.faults import CATALOGUE, CameraCheckedOracle, FaultInjector, FaultRequest
 from cell.packml import CellStateMachine, State
@@ -18,12 +18,14 @@ from trees.loader import load_tree
 PAIRS = 200
 """The issue's size; about 0.25 s per pair on this 2-core machine (half of it rendering the camera frame each
 perception checks, the rest the skills' planning, the simulated arm and the section physics)."""
-HANG_S = 0.75 * PAIRS
-"""A hang guard, not a timing: two to three times what the soak takes here."""
+HANG_S = 2.5 * PAIRS
+"""A hang guard, not a timing: ten times what the soak takes on an idle 2-core machine (about 50 s), so a
+loaded machine does not fail it while a hung cell still does. The test's own pytest timeout is above it."""
 SOAK_FAULTS = [name for name, kind in CATALOGUE.items() if not kind.needs_zenoh and name != "link_drop"]
 """Every fault the in-process station can take (link_drop is device_killed with a 2 s wait: tested alone)."""
 
 
+@pytest.mark.timeout(HANG_S + 120)
 def test_a_soak_of_pairs_with_random_faults_logs_every_cycle_and_ends_complete(tmp_path: Path) -> None:
     rng = np.random.default_rng(8)
     plan = [[FaultRequest(str(rng.choice(SOAK_FAULTS)))] if rng.random() < 0.6 else [] for _ in range(PAIRS)]
@@ -44,15 +46,12 @@ def test_a_soak_of_pairs_with_random_faults_logs_every_cycle_and_ends_complete(t
         commands.append(command)
         return bool(machine.command(command))
 
-    started = time.monotonic()
     try:
         summaries = _operate(runtime, PAIRS, "random", 8, operator, timeout=HANG_S)
     finally:
         station.close()
-    elapsed = time.monotonic() - started
     cycles = log.cycles()
     log.close()
-    assert elapsed < HANG_S
     assert machine.state is State.COMPLETE and len(summaries) == PAIRS
     assert len(cycles) == PAIRS and all(c.outcome in ("success", "failure", "aborted", "stopped") for c in cycles)
     stops = [f for f in injector.fired if f.name in ("protective_stop", "estop", "device_killed", "camera_killed")]

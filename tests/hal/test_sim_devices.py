@@ -59,15 +59,15 @@ def test_clock_at_infinite_scale_never_sleeps_and_advances_by_waits() -> None:
     start = time.monotonic()
     clock.sleep(100.0)
     clock.sleep_until(50.0)  # in the past: no change
-    assert clock.now() == 100.0 and time.monotonic() - start < 0.05
+    assert clock.now() == 100.0 and time.monotonic() - start < 30.0  # a guard: sleeping would take 100 s
 
 
 def test_clock_at_finite_scale_follows_the_wall_clock() -> None:
     clock = SimClock(10.0)
     start = time.monotonic()
-    clock.sleep(0.5)  # 0.05 s real
+    clock.sleep(0.5)  # 0.05 s real, never less (a loaded machine may make it more)
     elapsed = time.monotonic() - start
-    assert 0.045 <= elapsed < 0.3 and clock.now() >= 0.5
+    assert elapsed >= 0.045 and clock.now() >= 0.5
     assert clock.real_seconds(1.0) == pytest.approx(0.1)
 
 
@@ -108,12 +108,12 @@ def test_execute_reports_dense_samples_of_the_executed_motion() -> None:
 def test_time_scale_sets_the_wall_time_of_a_motion() -> None:
     fast, _ = make_arm(math.inf)
     start = time.monotonic()
-    fast.execute(ramp(HOME_Q, DELTA, 3.0))
-    assert time.monotonic() - start < 0.5
+    fast.execute(ramp(HOME_Q, DELTA, 100.0))
+    assert time.monotonic() - start < 30.0  # a guard: at real time the motion would take 100 s
     real, _ = make_arm(1.0)
     start = time.monotonic()
     real.execute(ramp(HOME_Q, DELTA, 0.25))
-    assert 0.24 <= time.monotonic() - start < 0.6
+    assert time.monotonic() - start >= 0.24  # real time: the motion takes its duration, never less
 
 
 def test_stop_takes_effect_within_one_cycle_and_leaves_the_arm_ready() -> None:

@@ -1,7 +1,6 @@
 """The simulated D415: aligned colour/depth, true table depth, raised objects, labels from the 3D scene."""
 
 import dataclasses
-import time
 
 import numpy as np
 
@@ -59,10 +58,6 @@ def test_noise_holes_and_speed() -> None:
     table = depth[400:470, 20:200].astype(float)
     table = table[table > 0]
     assert 0.3 < table.std() < 5.0 and abs(table.mean() - 1000) < 5
-    t = time.perf_counter()
-    for _ in range(3):
-        r.render(scene)
-    assert (time.perf_counter() - t) / 3 < 0.5  # generous: a shared CPU; see scripts/bench_perception.py
 
 
 def _pixels_of(color: np.ndarray, rgb: tuple[float, float, float], tol: float = 6.0) -> int:

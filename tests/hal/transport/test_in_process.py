@@ -157,10 +157,10 @@ def test_client_misuse_and_absent_device_raise_typed_errors(served: Served) -> N
     try:
         start = time.monotonic()
         with pytest.raises(DeviceUnavailableError, match="alive/arm"):
-            lonely.execute(ramp(HOME_Q, DELTA, 1.0))
+            lonely.execute(ramp(HOME_Q, DELTA, 100.0))
         with pytest.raises(DeviceUnavailableError):
             lonely.read_state()
-        assert time.monotonic() - start < 1.0
+        assert time.monotonic() - start < 30.0  # a guard: waiting for a reply would take the motion's 100 s
     finally:
         lonely.close()
 

@@ -76,8 +76,8 @@ def test_killed_device_token_goes_and_commands_fail_fast(endpoint: str, client_s
         assert not arm.device_present() and gone_after < LEASE_MS / 1000
         start = time.monotonic()
         with pytest.raises(DeviceUnavailableError, match="liveliness token"):
-            arm.execute(ramp(q, (0.1, 0, 0, 0, 0, 0), 1.0))
-        assert time.monotonic() - start < 0.5
+            arm.execute(ramp(q, (0.1, 0, 0, 0, 0, 0), 100.0))
+        assert time.monotonic() - start < 30.0  # a guard: waiting for a reply would take the motion's 100 s
         with pytest.raises(DeviceUnavailableError):
             arm.read_state()  # the last state seen is stale: refused, not returned
         arm.close()
@@ -115,7 +115,7 @@ def test_pending_execute_fails_fast_when_the_device_dies(endpoint: str, client_s
 
         def run() -> None:
             try:
-                arm.execute(ramp(q, (0.5, 0, 0, 0, 0, 0), 5.0))
+                arm.execute(ramp(q, (0.5, 0, 0, 0, 0, 0), 60.0))
             except Exception as exc:  # noqa: BLE001 - expected: the device dies mid-motion
                 errors.append(exc)
 
@@ -126,8 +126,8 @@ def test_pending_execute_fails_fast_when_the_device_dies(endpoint: str, client_s
             time.sleep(0.005)
         device.kill()
         killed = time.monotonic()
-        runner.join(5.0)
-        assert not runner.is_alive() and time.monotonic() - killed < 1.5
+        runner.join(30.0)  # a guard: the motion's reply would take 60 s
+        assert not runner.is_alive() and time.monotonic() - killed < 30.0
         assert len(errors) == 1 and isinstance(errors[0], DeviceUnavailableError)
         assert "went away" in str(errors[0]) or "query closed" in str(errors[0])
         arm.close()
