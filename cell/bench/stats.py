@@ -25,6 +25,18 @@ def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def goal_verdict(successes: int, trials: int, goal: float) -> str:
+    """What ``successes`` of ``trials`` show about a success-rate goal, at 95 %: ``met`` only when the
+    Wilson lower bound reaches it, ``not met`` when the upper bound stays below it, else
+    ``not shown at n = trials`` (too few trials to tell: 2/2 is 34-100 %)."""
+    lo, hi = wilson_interval(successes, trials)
+    if lo >= goal:
+        return "met"
+    if hi < goal:
+        return "not met"
+    return f"not shown at n = {trials}"
+
+
 def mean(values: Sequence[float]) -> float:
     return sum(values) / len(values) if values else float("nan")
 

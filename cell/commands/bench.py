@@ -160,11 +160,26 @@ def _reorient(args: argparse.Namespace, summary: dict[str, Any]) -> str:
             + report.reorient_markdown([dict(r) for r in rows], trials, gap) + "\n\n![contact](contact.png)")
 
 
-def _packing_goal(rows: list[dict[str, Any]]) -> str:
+def _packing_goal(rows: list[dict[str, Any]], goal: float = 0.99) -> str:
+    """The 99 % goal, claimed only as far as the trials show it (cell.bench.stats.goal_verdict)."""
+    from cell.bench.stats import goal_verdict
+
     closed = [r for r in rows if r["mode"] == "closed_loop" and r["paper"] is not None]
+    head = f"Goal: closed-loop success >= {100 * goal:.0f}% in every cell the paper reports"
     if not closed:
-        return "Goal: closed-loop success >= 99% in every cell the paper reports. (no such cell run)"
-    worst = min(closed, key=lambda r: r["success"])
-    met = all(r["success"] >= 0.99 for r in closed)
-    return (f"Goal: closed-loop success >= 99% in every cell the paper reports: **{'met' if met else 'not met'}** "
-            f"(lowest: {worst['combo']} / {worst['shoe']} at {100 * worst['success']:.1f}% of {worst['trials']}).")
+        return f"{head}. (no such cell run)"
+    verdicts = {id(r): goal_verdict(round(r["success"] * r["trials"]), r["trials"], goal) for r in closed}
+    worst = min(closed, key=lambda r: r["wilson95"][0])
+    if any(v == "not met" for v in verdicts.values()):
+        failing = [r for r in closed if verdicts[id(r)] == "not met"]
+        verdict = f"not met in {len(failing)} of {len(closed)} cells"
+    elif all(v == "met" for v in verdicts.values()):
+        verdict = "met"
+    else:
+        verdict = verdicts[id(worst)]
+    lo, hi = worst["wilson95"]
+    return (f"{head}: **{verdict}** (lowest: {worst['combo']} / {worst['shoe']} at {100 * worst['success']:.1f}% "
+            f"of {worst['trials']}, 95% Wilson {100 * lo:.0f}-{100 * hi:.0f}%; a cell counts as met only when its "
+            "Wilson lower bound reaches the goal).")
+
+

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from cell.bench.stats import percentile, wilson_interval
+from cell.bench.stats import goal_verdict, percentile, wilson_interval
 
 
 @pytest.mark.parametrize(("successes", "trials", "low", "high"), [
@@ -36,3 +36,25 @@ def test_percentile_interpolates() -> None:
     assert percentile([1.0, 2.0, 3.0, 4.0], 50) == 2.5
     assert percentile([5.0], 95) == 5.0
     assert math.isnan(percentile([], 50))
+
+
+@pytest.mark.parametrize(("successes", "trials", "verdict"), [
+    (2, 2, "not shown at n = 2"),  # 34-100 %: two packed pairs say little about a 99 % goal
+    (380, 380, "not shown at n = 380"),  # lower bound 98.999 %
+    (381, 381, "met"),  # the first all-success count whose lower bound reaches 99 %
+    (90, 100, "not met"),  # upper bound 94.5 %
+])
+def test_a_goal_is_claimed_only_where_the_wilson_bound_shows_it(successes: int, trials: int, verdict: str) -> None:
+    assert goal_verdict(successes, trials, 0.99) == verdict
+
+
+def test_the_packing_report_says_not_shown_for_few_trials() -> None:
+    from cell.commands.bench import _packing_goal
+
+    def row(k: int, n: int) -> dict[str, object]:
+        return {"mode": "closed_loop", "paper": 0.9, "combo": "top+side", "shoe": "sports", "trials": n,
+                "success": k / n, "wilson95": wilson_interval(k, n)}
+
+    assert "**not shown at n = 2**" in _packing_goal([row(2, 2)])
+    assert "**not met in 1 of 2 cells**" in _packing_goal([row(2, 2), row(50, 100)])
+    assert "**met**" in _packing_goal([row(400, 400)])
