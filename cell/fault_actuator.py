@@ -35,11 +35,13 @@ from hal.transport.wire import log, query_payload, refusal, send_reply
 
 LINK_DROP_S = 2.0
 HOLES_FRACTION = 0.9
+STALL_S = 10.0
+"""camera_stall: the longest a stalled capture hangs (real seconds) when the caller gives no timeout."""
 STALL_MARGIN_S = 0.5
 """heartbeat_stall: the silence starts at least the watchdog plus this before the motion's end."""
 FAULT_SCHEMA = "shoepack.sim_fault/1"
 WORLD_FAULTS = frozenset({"slip", "topple_overshoot", "contact_wrong"})
-CAMERA_FAULTS = frozenset({"camera_lost", "camera_black", "depth_holes"})
+CAMERA_FAULTS = frozenset({"camera_lost", "camera_black", "depth_holes", "camera_stall"})
 MID_MOTION_FAULTS = frozenset({"protective_stop", "estop", "device_killed", "link_drop", "heartbeat_stall"})
 KILLS = {"device_killed": (ARM, GRIPPER, CAMERA), "link_drop": (ARM, GRIPPER, CAMERA), "camera_killed": (CAMERA,)}
 """Which device servers each kill fault stops."""
@@ -178,6 +180,9 @@ class FaultActuator:
                 self.delivered.append(fault)
             if fault == "camera_lost":
                 raise DeviceError(f"capture timed out after {timeout} s: no frame delivered (camera_lost)")
+            if fault == "camera_stall":  # the capture hangs: the caller waits its whole timeout, then gives up
+                time.sleep(STALL_S if timeout is None else min(timeout, STALL_S))
+                raise DeviceError(f"no frame within {timeout} s: the camera stalled (camera_stall)")
             frame = read(timeout)
             if fault == "camera_black":
                 return RgbdFrame(np.zeros_like(frame.color), np.zeros_like(frame.depth), frame.intrinsics,

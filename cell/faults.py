@@ -60,6 +60,7 @@ CATALOGUE: dict[str, FaultKind] = {f.name: f for f in (
     FaultKind("camera_lost", "the next frame is not delivered: the capture times out"),
     FaultKind("camera_black", "the next frame is black (camera covered, lights off)"),
     FaultKind("depth_holes", "the next frame's depth image is mostly holes"),
+    FaultKind("camera_stall", "the next capture hangs for the caller's whole read timeout, then fails"),
     FaultKind("protective_stop", "the arm makes a protective stop half-way through a trajectory"),
     FaultKind("estop", "the arm makes an emergency stop half-way through a trajectory"),
     FaultKind("gripper_no_close", "the gripper does not close on the next close command: nothing is held"),

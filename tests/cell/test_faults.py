@@ -68,11 +68,28 @@ def test_a_topple_overshoot_fires_at_the_topple_and_the_pair_still_packs() -> No
     assert machine.state is State.COMPLETE
 
 
-@pytest.mark.parametrize("fault", ["camera_lost", "camera_black", "depth_holes"])
+CAMERA_FRAME_FAULTS = ["camera_lost", "camera_black", "depth_holes", "camera_stall"]
+
+
+@pytest.mark.parametrize("fault", CAMERA_FRAME_FAULTS)
 def test_a_bad_or_missing_frame_is_seen_by_perception_and_the_tree_perceives_again(fault: str) -> None:
-    summaries, injector, machine, _ = _run(_station(camera_checked=True), fault, "side+side-io")
+    station = _station(camera_checked=True)
+    station.perception.read_timeout_s = 0.5  # type: ignore[attr-defined]  # a stall waits this long
+    summaries, injector, machine, _ = _run(station, fault, "side+side-io")
     assert injector.delivered == [fault]  # the camera really failed one capture
     assert summaries[0]["success"] and machine.state is State.COMPLETE
+
+
+@pytest.mark.parametrize("fault", CAMERA_FRAME_FAULTS)
+def test_a_bad_or_missing_frame_through_the_camera_pipeline_is_perceived_again_and_the_pair_packs(
+        fault: str) -> None:
+    """The same faults through what a station runs: the camera, depth detection and KeypointNet."""
+    station = DirectStation.create("sports", "sports", seed=1, perception="keypointnet")
+    station.perception.read_timeout_s = 0.5  # type: ignore[attr-defined]
+    summaries, injector, machine, _ = _run(station, fault, "side+side-io")
+    assert injector.delivered == [fault]
+    assert summaries[0]["success"] is True, summaries[0]["failure"]
+    assert summaries[0]["retries"] == 0 and machine.state is State.COMPLETE  # a bad frame costs a look, not a try
 
 
 def _operate(runtime: CellRuntime, pairs: int, combo: str, seed: int,
@@ -181,8 +198,10 @@ def _revive_and_check_it_waits(station: Any, injector: FaultInjector) -> None:
     assert injector.motions.after(injector.stops[0][1]) == 0  # back, yet no motion before the operator's command
 
 
-def test_a_camera_lost_while_nothing_moves_suspends_the_cell_and_it_waits_for_unsuspend() -> None:
-    seen = _stop_test("camera_killed", State.SUSPENDED, _revive_and_check_it_waits)
+@pytest.mark.parametrize("perception", ["oracle", "keypointnet"])
+def test_a_camera_lost_while_nothing_moves_suspends_the_cell_and_it_waits_for_unsuspend(perception: str) -> None:
+    station = DirectStation.create("sports", "sports", seed=1, perception=perception)
+    seen = _stop_test("camera_killed", State.SUSPENDED, _revive_and_check_it_waits, station=station)
     assert seen["fault"].severity == "external" and "camera" in seen["fault"].reason
 
 

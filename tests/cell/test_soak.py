@@ -21,8 +21,10 @@ perception checks, the rest the skills' planning, the simulated arm and the sect
 HANG_S = 2.5 * PAIRS
 """A hang guard, not a timing: ten times what the soak takes on an idle 2-core machine (about 50 s), so a
 loaded machine does not fail it while a hung cell still does. The test's own pytest timeout is above it."""
-SOAK_FAULTS = [name for name, kind in CATALOGUE.items() if not kind.needs_zenoh and name != "link_drop"]
-"""Every fault the in-process station can take (link_drop is device_killed with a 2 s wait: tested alone)."""
+SOAK_FAULTS = [name for name, kind in CATALOGUE.items()
+               if not kind.needs_zenoh and name not in ("link_drop", "camera_stall")]
+"""Every fault the in-process station can take (link_drop is device_killed with a 2 s wait and camera_stall a
+capture that hangs its whole 5 s timeout: both tested alone)."""
 
 
 @pytest.mark.timeout(HANG_S + 120)
