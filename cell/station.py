@@ -361,12 +361,15 @@ class ZenohStation:
         keys = KeySpace(cell_id)
         try:
             host_session, endpoint = _listen_on_free_port()
+            servers: DeviceServing | None = None
             try:
                 servers = DeviceServing(host_session, keys, host.station, host.serve(host_session, keys))
                 config = StationConfig(cell_id=cell_id, simulated=True, connect=(endpoint,), perception=perception,
                                        noise_m=noise_m, weights=weights, table_z=host.world.table_z)
                 station = cls.connect(config, seed=seed, robot=host.station.robot)
-            except BaseException:
+            except BaseException:  # the servers' threads stop before the session and the devices they read
+                if servers is not None:
+                    servers.close()
                 host_session.close()
                 raise
         except BaseException:

@@ -253,10 +253,15 @@ class JointTrajectory:
 
 @dataclass(frozen=True)
 class GripperCommand:
-    """Close (grasp) or open (release) the soft gripper; ``pressure`` 0..1 of the supply (1 = full)."""
+    """Close (grasp) or open (release) the soft gripper; ``pressure`` 0..1 of the supply (1 = full).
+
+    ``valid_for_s`` (optional): how long the sender waits for the reply. A device that could only start
+    the command later (others queued before it) drops it instead of moving for a caller that gave up.
+    """
 
     close: bool
     pressure: float = 1.0
+    valid_for_s: float | None = None
 
     SCHEMA = "shoepack.gripper_command/1"
 
@@ -267,13 +272,22 @@ class GripperCommand:
         if not 0.0 <= p <= 1.0:
             raise MessageError(f"pressure: {p} is outside 0..1")
         object.__setattr__(self, "pressure", p)
+        if self.valid_for_s is not None:
+            valid = _finite_number("valid_for_s", self.valid_for_s)
+            if valid <= 0:
+                raise MessageError(f"valid_for_s: {valid} is not a positive time")
+            object.__setattr__(self, "valid_for_s", valid)
 
     def to_json(self) -> dict[str, Any]:
-        return {"schema": self.SCHEMA, "close": self.close, "pressure": self.pressure}
+        out: dict[str, Any] = {"schema": self.SCHEMA, "close": self.close, "pressure": self.pressure}
+        if self.valid_for_s is not None:
+            out["valid_for_s"] = self.valid_for_s
+        return out
 
     @classmethod
     def from_json(cls, obj: dict[str, Any]) -> GripperCommand:
-        return cls(close=obj.get("close"), pressure=obj.get("pressure", 1.0))  # type: ignore[arg-type]
+        return cls(close=obj.get("close"), pressure=obj.get("pressure", 1.0),  # type: ignore[arg-type]
+                   valid_for_s=obj.get("valid_for_s"))
 
 
 @dataclass(frozen=True)

@@ -131,24 +131,38 @@ def load_weights(path: str | Path) -> KeypointNet:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no KeypointNet weights file")
-    blob = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(blob, dict) or blob.get("format") != "shoepack.keypointnet/1":
-        raise ValueError(f"{path}: not a shoepack KeypointNet weights file")
-    cfg = dict(blob["config"])
-    cfg["widths"] = tuple(cfg["widths"])
-    cfg["strides"] = tuple(cfg.get("strides", (2, 2, 2, 2, 1)))
-    model = KeypointNet(NetConfig(**cfg))
-    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in blob["state_dict"].items()})
+    blob = _read_blob(path)
+    try:
+        cfg = dict(blob["config"])
+        cfg["widths"] = tuple(cfg["widths"])
+        cfg["strides"] = tuple(cfg.get("strides", (2, 2, 2, 2, 1)))
+        model = KeypointNet(NetConfig(**cfg))
+        model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in blob["state_dict"].items()})
+    except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as exc:  # a config or tensors that do not fit
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ValueError(f"{path}: the KeypointNet weights do not fit the network they describe: {first}") from None
     model.eval()
     model.extra = dict(blob.get("extra") or {})
     return model
 
 
+def _read_blob(path: Path) -> dict[str, Any]:
+    """The weights file's dictionary (tensors and plain data only, never code); ValueError naming the file."""
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - torch raises many kinds for an empty, cut or foreign file
+        text = str(exc).strip()
+        first = text.splitlines()[0].split(". ")[0].rstrip(".") if text else type(exc).__name__
+        raise ValueError(f"{path}: not a readable KeypointNet weights file (empty, cut short or another "
+                         f"format: {first})") from None
+    if not isinstance(blob, dict) or blob.get("format") != "shoepack.keypointnet/1":
+        raise ValueError(f"{path}: not a shoepack KeypointNet weights file")
+    return blob
+
+
 def update_weights_extra(path: str | Path, **values: Any) -> None:
     """Add metadata (e.g. the calibrated visibility threshold) to a weights file in place."""
     path = Path(path)
-    blob = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(blob, dict) or blob.get("format") != "shoepack.keypointnet/1":
-        raise ValueError(f"{path}: not a shoepack KeypointNet weights file")
+    blob = _read_blob(path)
     blob["extra"] = {**(blob.get("extra") or {}), **values}
     torch.save(blob, path)

@@ -154,7 +154,7 @@ def train(data: str | Path | Sequence[str | Path], out: str | Path, config: Trai
     start_epoch = 0
     ckpt = checkpoint_path(out)
     if resume and ckpt.is_file():
-        state = torch.load(ckpt, map_location="cpu", weights_only=False)
+        state = torch.load(ckpt, map_location="cpu", weights_only=True)  # tensors and plain data, never code
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         start_epoch, history = int(state["epoch"]), list(state["history"])

@@ -73,8 +73,8 @@ def available_trees() -> tuple[str, ...]:
     names = []
     for path in sorted(DATA_DIR.glob("*.yaml")):
         try:
-            doc = yaml.safe_load(path.read_text())
-        except yaml.YAMLError:
+            doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (yaml.YAMLError, UnicodeDecodeError):
             continue
         if isinstance(doc, dict) and "root" in doc:
             names.append(path.stem)
@@ -142,9 +142,12 @@ class _Loader:
     def read(self, path: Path, chain: tuple[Path, ...]) -> yaml.Node | None:
         file = str(path)
         try:
-            text = path.read_text()
+            text = path.read_text(encoding="utf-8")
         except OSError as exc:
             self.problem(str(chain[-1]) if chain else file, None, f"cannot read {file}: {exc}")
+            return None
+        except UnicodeDecodeError as exc:
+            self.problem(file, None, f"not a text file (UTF-8): byte {exc.start} cannot be decoded")
             return None
         try:
             node = yaml.compose(text, Loader=yaml.SafeLoader)

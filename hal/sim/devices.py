@@ -385,6 +385,9 @@ class SimGripper(_SimConnection, Gripper):
         self.settle_s = settle_s
         self._device_name = "sim gripper"
         self._lock = threading.Lock()
+        """Guards the state only: read_state never waits for a command's settle time."""
+        self._commanding = threading.Lock()
+        """One command at a time."""
         self._state = GripperState(closed=False, holding=False, stamp=0.0)
         self.commands: list[GripperCommand] = []
         """What the gripper was commanded, oldest first (close and pressure as received)."""
@@ -398,14 +401,15 @@ class SimGripper(_SimConnection, Gripper):
         self._require()
         if not isinstance(command, GripperCommand):
             raise TypeError(f"command: expected a GripperCommand, got {type(command).__name__}")
-        with self._lock:
+        with self._commanding:
             self.commands.append(command)
             del self.commands[:-self.HISTORY]
             self.arm.clock.sleep(self.settle_s)
             q = np.array(self.arm.read_state().q)
             holding = bool(self.hooks.on_gripper(command.close, q))
-            self._state = GripperState(closed=command.close, holding=holding, stamp=self.arm.clock.now())
-            return self._state
+            with self._lock:
+                self._state = GripperState(closed=command.close, holding=holding, stamp=self.arm.clock.now())
+                return self._state
 
 
 class SimCamera(_SimConnection, Camera):

@@ -9,6 +9,7 @@ State comes from the published ``*/state`` samples; the newest one is kept.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import queue
 import threading
@@ -370,8 +371,11 @@ class ZenohGripper(_ZenohDevice, Gripper):
         return GripperState.from_json(self._latest(self._state, self.keys.gripper_state))
 
     def command(self, command: GripperCommand, timeout: float | None = None) -> GripperState:
+        """Send the command, valid for as long as this call waits for its reply (the device drops it after)."""
         self._require_connected()
-        fields = self._call(self.keys.gripper_command, dumps(command.to_json()), timeout)
+        wait = self.timeout if timeout is None else timeout
+        sent = dataclasses.replace(command, valid_for_s=wait)
+        fields = self._call(self.keys.gripper_command, dumps(sent.to_json()), wait)
         try:
             return GripperState.from_json(fields["state"])
         except (KeyError, TypeError, MessageError) as exc:

@@ -14,6 +14,7 @@ interleaved). ``arm/stop`` is handled on its own thread so it never waits behind
 from __future__ import annotations
 
 import threading
+import time
 from typing import Any, Self
 
 import zenoh
@@ -273,18 +274,29 @@ class GripperServer(_DeviceServer):
             self.keys.gripper_state, encoding=JSON, congestion_control=zenoh.CongestionControl.DROP, express=True)
         self._declared.append(self._publisher)
         self._threads.append(PeriodicThread("gripper-state", self.state_rate_hz, self._publish_state))
-        self._queryable(self.keys.gripper_command, query_worker("gripper-command", self._on_command))
+        worker: Worker[tuple[float, zenoh.Query]] = Worker(
+            "gripper-command", self._on_command,
+            lambda item, exc: send_reply(item[1], refusal(f"internal device error: {type(exc).__name__}: {exc}")))
+        self._declared.append(self.session.declare_queryable(
+            self.keys.gripper_command, lambda query: worker.enqueue((time.monotonic(), query))))
+        self._threads.append(worker)
 
     def _publish_state(self) -> None:
         assert self._publisher is not None
         self._seq += 1
         self._publisher.put(dumps(self.gripper.read_state().to_json()), attachment=stamp_attachment(self._seq))
 
-    def _on_command(self, query: zenoh.Query) -> None:
+    def _on_command(self, item: tuple[float, zenoh.Query]) -> None:
+        arrived, query = item
         try:
             command = GripperCommand.from_json(parse_payload(query_payload(query), GripperCommand.SCHEMA))
         except MessageError as exc:
             send_reply(query, refusal(f"gripper/command refused: {exc}"))
+            return
+        waited = time.monotonic() - arrived
+        if command.valid_for_s is not None and waited > command.valid_for_s:
+            send_reply(query, refusal(f"gripper/command dropped: it waited {waited:.2f} s behind other commands, "
+                                      f"longer than its sender's {command.valid_for_s:.2f} s"))
             return
         try:
             state = self.gripper.command(command)

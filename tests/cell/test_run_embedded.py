@@ -107,3 +107,13 @@ def test_bad_input_is_rejected_before_anything_moves(capsys: pytest.CaptureFixtu
     assert main(["run", "--weights", "/nonexistent/kp.pt", "--perception", "keypointnet"]) == 2
     assert "--weights '/nonexistent/kp.pt' does not exist" in capsys.readouterr().err
     assert main(["run", "--in-process", "--config", "x.toml"]) == 2
+
+
+def test_unusable_weights_are_named_and_the_station_shuts_down_quietly(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "weights.pt"
+    bad.write_bytes(b"\x00 not a weights file")
+    assert main(["run", "--weights", str(bad), "--combo", "side+side-io"]) == 2
+    err = capsys.readouterr().err
+    assert f"cell run: {bad}: not a readable KeypointNet weights file" in err
+    assert "Traceback" not in err and "tick failed" not in err  # the servers stopped before the devices closed

@@ -34,11 +34,25 @@ def test_weights_round_trip(tmp_path) -> None:
     x = torch.rand(1, 3, 128, 128) - 0.5
     with torch.inference_mode():
         assert torch.allclose(net(x), back(x), atol=0.05)
-    (tmp_path / "bad.pt").write_bytes(b"not torch")
-    with pytest.raises(Exception):
-        load_weights(tmp_path / "bad.pt")
     with pytest.raises(FileNotFoundError):
         load_weights(tmp_path / "missing.pt")
+
+
+def test_a_weights_file_that_is_not_one_is_refused_by_name(tmp_path) -> None:
+    good = tmp_path / "w.pt"
+    save_weights(KeypointNet().eval(), good)
+    cases = {"garbage.pt": b"not torch", "empty.pt": b"", "cut.pt": good.read_bytes()[:1000]}
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(ValueError, match=f"{name}: not a readable KeypointNet weights file"):
+            load_weights(tmp_path / name)
+    torch.save({"format": "shoepack.keypointnet/1", "config": {"widths": [8, 16]}, "state_dict": {}},
+               tmp_path / "shape.pt")
+    with pytest.raises(ValueError, match="shape.pt: the KeypointNet weights do not fit the network"):
+        load_weights(tmp_path / "shape.pt")
+    torch.save({"something": "else"}, tmp_path / "foreign.pt")
+    with pytest.raises(ValueError, match="foreign.pt: not a shoepack KeypointNet weights file"):
+        load_weights(tmp_path / "foreign.pt")
 
 
 def _logits_from(targets: torch.Tensor) -> torch.Tensor:

@@ -140,3 +140,10 @@ def test_side_topple_is_optional_and_validated(tmp_path: Path) -> None:
     assert problems(path) == [(14, "params.side_topple: expected one of auto, paper, slender, got 'skinny'")]
     with pytest.raises(TreeFileError, match="override side_topple: expected one of auto, paper, slender"):
         load_tree("high_heel", overrides={"side_topple": 1})
+
+
+def test_a_tree_file_that_is_not_text_is_named_with_the_problem(tmp_path: Path) -> None:
+    path = tmp_path / "binary.yaml"
+    path.write_bytes(b"\xff\xfe\x00 not text")
+    with pytest.raises(TreeFileError, match=r"binary.yaml:0: not a text file \(UTF-8\): byte 0 cannot be decoded"):
+        load_tree(path)

@@ -154,9 +154,13 @@ def _resolve(name_or_path: str | Path, kind: str) -> Path:
 
 def _read(path: Path) -> dict[str, Any]:
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:
         raise CatalogueError(path, "(file)", f"not valid YAML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise CatalogueError(path, "(file)", f"not a text file (UTF-8): byte {exc.start} cannot be decoded") from None
+    except OSError as exc:
+        raise CatalogueError(path, "(file)", f"cannot be read: {exc}") from None
     if not isinstance(data, dict):
         raise CatalogueError(path, "(file)", "top level must be a mapping of keys")
     return data

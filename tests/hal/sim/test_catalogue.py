@@ -55,3 +55,10 @@ def test_unknown_name_and_bad_box(tmp_path: Path) -> None:
     bad.write_text("name: b\nsize_mm: [100, 200, 50]\nwall_mm: 4\n")
     with pytest.raises(CatalogueError, match="'size_mm'.*length"):
         load_box(bad)
+
+
+def test_a_catalogue_file_that_is_not_text_is_named_with_the_problem(tmp_path: Path) -> None:
+    path = tmp_path / "binary.yaml"
+    path.write_bytes(b"\xff\xfe\x00 not text")
+    with pytest.raises(CatalogueError, match=r"binary.yaml: key '\(file\)': not a text file \(UTF-8\)"):
+        load_shoe(path)

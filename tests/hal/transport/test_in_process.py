@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 
@@ -200,3 +201,28 @@ def test_read_state_since_waits_for_a_sample_the_arm_took_after_the_given_time(
         arm.close()
         servers.close()
         station.close()
+
+
+def test_gripper_state_keeps_publishing_while_the_fingers_settle(served_realtime: Served) -> None:
+    s = served_realtime
+    stamps: list[float] = []
+    subscriber = s.client_session.declare_subscriber(s.keys.gripper_state, lambda _: stamps.append(time.monotonic()))
+    try:
+        s.gripper.read_state()  # the stream is up
+        sent = time.monotonic()
+        s.gripper.command(GripperCommand(close=True))  # settles 0.3 s (real time)
+        replied = time.monotonic()
+    finally:
+        subscriber.undeclare()
+    during = [t for t in stamps if sent < t < replied]
+    assert len(during) >= 3, f"{len(during)} gripper/state samples during a {replied - sent:.2f} s command (50 Hz)"
+
+
+def test_gripper_commands_whose_senders_gave_up_are_dropped_not_run(served_realtime: Served) -> None:
+    s = served_realtime
+    impatient = json.dumps({"schema": GripperCommand.SCHEMA, "close": True, "valid_for_s": 0.1}).encode()
+    for _ in range(20):  # twenty callers that wait 0.1 s each for a command that settles 0.3 s
+        s.client_session.get(s.keys.gripper_command, payload=impatient, timeout=0.1)
+    state = s.gripper.command(GripperCommand(close=False), timeout=10.0)  # a patient caller behind them
+    assert state.closed is False
+    assert len(s.world.gripper_calls) <= 3  # the first impatient one (maybe two) ran; the rest were dropped
