@@ -29,6 +29,7 @@ from hal.transport.keys import KeySpace
 from hal.transport.wire import JSON, log, query_payload, refusal, send_reply
 
 COMMAND_SCHEMA = "shoepack.cell_command/1"
+ORDER_SCHEMA = "shoepack.cell_order/1"
 STATE_SCHEMA = "shoepack.cell_state/1"
 
 DEFAULT_CONTROL_ENDPOINT = "tcp/127.0.0.1:7448"
@@ -42,6 +43,20 @@ _POLL_S = 0.05  # how often the worker looks for a step change the machine does 
 def encode_command(command: Command | str) -> bytes:
     """The ``cell/command`` payload for a command name."""
     return dumps({"schema": COMMAND_SCHEMA, "command": str(command)})
+
+
+def encode_order(tree: str) -> bytes:
+    """The ``cell/order`` payload naming the next order's tree (a name of trees/data or a file path)."""
+    return dumps({"schema": ORDER_SCHEMA, "tree": tree})
+
+
+def decode_order(payload: bytes) -> str:
+    """The tree a ``cell/order`` payload names; MessageError names what is wrong."""
+    obj = parse_payload(payload, ORDER_SCHEMA)
+    tree = obj.get("tree")
+    if not isinstance(tree, str) or not tree.strip():
+        raise MessageError(f"tree: expected a tree name or file path (text), got {tree!r:.80}")
+    return tree
 
 
 def decode_command(payload: bytes) -> str:
@@ -66,12 +81,14 @@ class CellControlServer:
     """Serves ``cell/command`` and publishes ``cell/state`` for one machine; ``start()``, then ``close()``.
 
     ``on_command(command, result)`` is called on the worker thread after each applied or refused
-    command (for the runtime's log); it must not block.
+    command (for the runtime's log); it must not block. ``on_order(tree)`` (optional) serves
+    ``cell/order``: it returns what it took (a sentence) or raises ValueError with why it refused.
     """
 
     def __init__(self, session: zenoh.Session, machine: CellStateMachine, keys: KeySpace, *,
                  period_s: float = DEFAULT_STATE_PERIOD_S,
-                 on_command: Callable[[str, Result], None] | None = None) -> None:
+                 on_command: Callable[[str, Result], None] | None = None,
+                 on_order: Callable[[str], str] | None = None) -> None:
         if not period_s > 0:
             raise ValueError(f"period_s: expected a positive number of seconds, got {period_s!r}")
         self.session = session
@@ -79,6 +96,7 @@ class CellControlServer:
         self.keys = keys
         self.period_s = float(period_s)
         self._on_command = on_command
+        self._on_order = on_order
         self._queue: queue.SimpleQueue[zenoh.Query | Transition | None] = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._loop, name=f"cell-control-{keys.cell_id}", daemon=True)
         self._declared: list[Any] = []
@@ -97,6 +115,8 @@ class CellControlServer:
         self._publisher = self.session.declare_publisher(self.keys.cell_state, encoding=JSON)
         self._declared.append(self.session.declare_queryable(self.keys.cell_command, self._queue.put))
         self._declared.append(self.session.declare_queryable(self.keys.cell_state, self._queue.put))
+        if self._on_order is not None:
+            self._declared.append(self.session.declare_queryable(self.keys.cell_order, self._queue.put))
         self.machine.add_observer(self._queue.put)
         self._thread.start()
         self._queue.put(None)  # first publication, from the worker
@@ -166,6 +186,15 @@ class CellControlServer:
         if key == self.keys.cell_state:
             send_reply(query, dumps(state_message(*self.machine.snapshot(), self.keys.cell_id, self._seq)))
             return
+        if key == self.keys.cell_order and self._on_order is not None:
+            try:
+                tree = decode_order(query_payload(query))
+                taken = self._on_order(tree)
+            except ValueError as exc:  # MessageError, a tree file's problems, a state that takes no order
+                send_reply(query, refusal(f"cell/order refused: {exc}", state=str(self.machine.state)))
+                return
+            send_reply(query, ok_reply(tree=tree, taken=taken, state=str(self.machine.state)))
+            return
         try:
             name = decode_command(query_payload(query))
         except MessageError as exc:
@@ -190,6 +219,11 @@ def send_command(session: zenoh.Session, keys: KeySpace, command: str, timeout: 
     Raises CellControlError when no controller answers within ``timeout`` or the reply is not JSON.
     """
     return _query(session, keys.cell_command, encode_command(command), timeout)
+
+
+def send_order(session: zenoh.Session, keys: KeySpace, tree: str, timeout: float = 5.0) -> dict[str, Any]:
+    """Ask the controller to run the next order with ``tree``; its reply (``ok`` true or false)."""
+    return _query(session, keys.cell_order, encode_order(tree), timeout)
 
 
 def read_state(session: zenoh.Session, keys: KeySpace, timeout: float = 2.0) -> dict[str, Any]:

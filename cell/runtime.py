@@ -40,7 +40,7 @@ from cell.production_log import Outcome, ProductionLog
 from hal.interfaces import CommandRefusedError, DeviceError
 from hal.messages import NEEDS_RESET, ArmMode, GripperCommand
 from skills.results import MotionInterrupted, SkillStatus
-from trees.loader import TreeSpec
+from trees.loader import TreeSpec, load_tree
 
 INTERRUPTING = {State.HOLDING: "hold", State.SUSPENDING: "suspend", State.STOPPING: "stop",
                 State.ABORTING: "abort"}
@@ -87,7 +87,8 @@ class CellRuntime:
                  log: ProductionLog | None = None, auto: bool = True, recorder: Any = None, quiet: bool = False,
                  out: Any = None, pair_timeout_s: float = PAIR_TIMEOUT_S,
                  on_summary: Callable[[dict[str, Any]], None] | None = None,
-                 wait_timeout_s: float | None = None, faults: Any = None, exit_on_stop: bool = False) -> None:
+                 wait_timeout_s: float | None = None, faults: Any = None, exit_on_stop: bool = False,
+                 tree_loader: Callable[[str], TreeSpec] = load_tree, orders: int | None = 1) -> None:
         self.station = station
         self.faults = faults  # a cell.faults.FaultInjector attached to the station, told of each pair
         self.spec = spec
@@ -101,11 +102,19 @@ class CellRuntime:
         self.on_summary = on_summary
         self.wait_timeout_s = wait_timeout_s
         self.exit_on_stop = exit_on_stop
+        self.tree_loader = tree_loader
+        self.orders = orders
+        """Orders to run before returning at Complete; None: every order an operator starts (a line machine)."""
+        self._orders_done = 0
+        self._next_spec: TreeSpec | None = None
         self.run_id = uuid.uuid4().hex[:12]
         self.summaries: list[dict[str, Any]] = []
         self.end_reason: str | None = None
         self._pending: _Cycle | None = None
         self._done = 0
+        """Pairs ended in this run, over all orders (pair i of the run uses seed + i)."""
+        self._order_done = 0
+        """Pairs ended in the current order: one that a stop or abort interrupted goes on at the next start."""
         self._stopped_by_operator = False
         self._exit_reason: str | None = None
         self._changed = threading.Event()
@@ -113,7 +122,13 @@ class CellRuntime:
     # ------------------------------------------------------------------------------ the loop
 
     def run(self, pairs: int, combo: str, seed: int) -> list[dict[str, Any]]:
-        """Pack ``pairs`` pairs (pair i: seed + i); returns the summaries of the pairs that ended."""
+        """Pack orders of ``pairs`` pairs (pair i of the run: seed + i); returns the summaries of the pairs that ended.
+
+        ``auto`` runs one order and returns at Complete, and so does a run for ``orders`` orders once
+        they are done. With ``orders`` None the cell is a machine on a line: from Complete the
+        operator's reset and start begin the next order, and the run ends only on a signal
+        (:meth:`request_exit`), ``wait_timeout_s`` without a command or ``exit_on_stop``.
+        """
         changed = self._changed  # a wait state ends on the operator's command, not on a poll period
 
         def on_change(transition: Transition) -> None:
@@ -126,6 +141,36 @@ class CellRuntime:
             return self._run(pairs, combo, seed, changed)
         finally:
             self.machine.remove_observer(on_change)
+
+    def select_tree(self, name: str) -> str:
+        """Changeover: the next order runs tree ``name`` (a name of trees/data or a file); in Idle only.
+
+        The tree is loaded and validated now and takes over at the next Start (the safe boundary: no
+        pair runs). Raises ValueError with why it is refused (the tree file's problems with file:line,
+        a shoe type the simulated station does not hold, a cell not in Idle); the current tree stays.
+        Thread-safe (the control server's worker calls it).
+        """
+        state = self.machine.state
+        if state is not State.IDLE:
+            raise ValueError(f"the next order's tree is chosen in Idle; the cell is {state.value}")
+        spec = self.tree_loader(name)
+        held = self._station_shoe()
+        if held is not None and spec.shoe_type != held:
+            raise ValueError(f"tree {name!r} is for {spec.shoe_type!r} shoes but the simulated station holds "
+                             f"{held!r} shoes")
+        self._next_spec = spec
+        return f"the next order runs {spec.path} ({spec.shoe_type} shoes)"
+
+    def _station_shoe(self) -> str | None:
+        """The shoe type a simulated station holds (None on a real station: whatever is fed)."""
+        control = self.station.control
+        if control is None:
+            return None
+        info = control.info() if hasattr(control, "info") else None
+        if info:
+            return str(info["shoe"])
+        world = getattr(self.station, "world", None)
+        return None if world is None else str(world.shoe_model.name)
 
     def request_exit(self, reason: str) -> None:
         """End the run (a signal): the cell is stopped as by an operator's stop and the run returns at rest.
@@ -153,10 +198,14 @@ class CellRuntime:
                 self._reset()
             elif state in INTERRUPTING:
                 self._come_to_rest(state)
-            elif state in (State.STARTING, State.UNHOLDING, State.UNSUSPENDING, State.CLEARING):
+            elif state in (State.UNHOLDING, State.UNSUSPENDING, State.CLEARING):
                 self.machine.state_complete()  # nothing moves in these: the arm was halted before
+            elif state is State.STARTING:  # the order goes on (after a stop) or a new one begins
+                if self._next_spec is not None:  # with the tree chosen for it in Idle
+                    self.spec, self._next_spec = self._next_spec, None
+                self.machine.state_complete()
             elif state is State.EXECUTE:
-                if self._pending is None and self._done >= pairs:
+                if self._pending is None and self._order_done >= pairs:
                     self.machine.state_complete()  # Execute -> Completing: the order is done
                     continue
                 problem = self._device_problem()
@@ -165,9 +214,12 @@ class CellRuntime:
                     continue
                 self._attempt(combo, seed)
             elif state is State.COMPLETING:
+                self._orders_done += 1
+                self._order_done = 0  # the next start begins a new order of ``pairs`` pairs
                 self.machine.state_complete()
-            elif state is State.COMPLETE:
-                return self.summaries
+            elif state is State.COMPLETE and (self.auto or (self.orders is not None
+                                                             and self._orders_done >= self.orders)):
+                return self.summaries  # a person's run, or the orders asked for, are done
             elif state is State.IDLE and self.auto:
                 self._command(Command.START)
             elif state is State.STOPPED and self.exit_on_stop and self._stopped_by_operator:
@@ -446,6 +498,7 @@ class CellRuntime:
         """The pair ended (packed, failed, stopped, aborted, or left while held): one summary, one cycle."""
         self._pending = None
         self._done += 1
+        self._order_done += 1
         summary = _merged(cycle, ended_by)
         self.summaries.append(summary)
         if cycle.cycle_id is not None:

@@ -9,13 +9,14 @@ from pathlib import Path
 
 import zenoh
 
-from cell.control import DEFAULT_CONTROL_ENDPOINT, CellControlError, read_state, send_command
+from cell.control import DEFAULT_CONTROL_ENDPOINT, CellControlError, read_state, send_command, send_order
 from cell.commands.arguments import loopback_endpoint
 from cell.packml import Command
 from hal.transport.config import load_config, loopback_config, open_session
 from hal.transport.keys import KeySpace
 
 STATUS = "status"
+ORDER = "order"
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -23,10 +24,13 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     p = subparsers.add_parser(
         "command", help="send a PackML command to the running controller, or print its state",
         description="Send one command on shoepack/<cell_id>/cell/command and print the controller's reply, "
-                    f"or '{STATUS}' to print the current cell/state. Exit status: 0 accepted, 1 refused, "
-                    "3 no controller answered.")
-    p.add_argument("name", choices=[*names, STATUS], metavar="NAME",
-                   help=f"one of {', '.join(names)}, or {STATUS}")
+                    f"or '{STATUS}' to print the current cell/state, or '{ORDER} --tree T' (in Idle) to choose "
+                    "the packing tree of the next order (changeover). Exit status: 0 accepted, 1 refused, "
+                    "2 bad arguments, 3 no controller answered.")
+    p.add_argument("name", choices=[*names, STATUS, ORDER], metavar="NAME",
+                   help=f"one of {', '.join(names)}, or {STATUS}, or {ORDER}")
+    p.add_argument("--tree", default=None, help=f"with {ORDER}: a tree name (trees/data) or a tree file path "
+                                                "on the controller's machine")
     p.add_argument("--connect", default=DEFAULT_CONTROL_ENDPOINT, type=loopback_endpoint,
                    help=f"the controller's loopback endpoint (default {DEFAULT_CONTROL_ENDPOINT})")
     p.add_argument("--zenoh-config", type=Path, default=None,
@@ -39,6 +43,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 
 def run(args: argparse.Namespace) -> int:
+    if (args.name == ORDER) != (args.tree is not None):
+        print(f"cell command: --tree goes with '{ORDER}' and '{ORDER}' needs --tree", file=sys.stderr)
+        return 2
     try:
         keys = KeySpace(args.cell_id)
         config = load_config(args.zenoh_config) if args.zenoh_config else loopback_config(connect=[args.connect])
@@ -53,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.name == STATUS:
             reply = read_state(session, keys, timeout=args.timeout)
+        elif args.name == ORDER:
+            reply = send_order(session, keys, args.tree, timeout=args.timeout)
         else:
             reply = send_command(session, keys, args.name, timeout=args.timeout)
     except CellControlError as exc:
@@ -67,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{reply.get('state')}  step={reply.get('step')}  "
               f"last_fault={fault.get('reason') if isinstance(fault, dict) else None}  "
               f"valid now: {', '.join(reply.get('allowed_commands', []))}")
+    elif reply.get("ok") and args.name == ORDER:
+        print(f"{ORDER}: accepted: {reply.get('taken')}")
     elif reply.get("ok"):
         print(f"{args.name}: accepted, cell is now {reply.get('state')}")
     else:

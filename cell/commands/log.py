@@ -62,7 +62,9 @@ def run(args: argparse.Namespace) -> int:
             recent = log.cycles(since=args.since)[-args.last:] if args.last else []
             steps = {c.id: log.steps(c.id) for c in recent}
     except ProductionLogError as exc:
-        print(f"cell log: {exc}", file=sys.stderr)
+        hint = ("; `cell run` records every pair there unless given --no-log (or --log PATH: read it with "
+                "cell log --db PATH)") if not path.is_file() else ""
+        print(f"cell log: {exc}{hint}", file=sys.stderr)
         return 2
     if args.json:
         out: dict[str, Any] = {"schema": "shoepack.production_figures/1", "db": str(path), **figures}

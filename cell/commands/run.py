@@ -81,7 +81,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                    help="with --control: end the run once an operator's stop has brought the cell to Stopped "
                         "(default: wait there for reset, as an unattended station does)")
     p.add_argument("--log", default=None, metavar="PATH",
-                   help="production log (SQLite) to record every pair in (default: none; see cell log)")
+                   help="production log (SQLite) to record every pair in (default: $SHOEPACK_PRODUCTION_LOG or "
+                        "$XDG_STATE_HOME/shoepack/production.sqlite3, what `cell log` reads)")
+    p.add_argument("--no-log", action="store_true", help="record nothing in the production log")
     p.add_argument("--fault", action="append", default=[], metavar="NAME[@STEP]",
                    help="simulated station (embedded, --in-process, or a --config with station.simulated = true, "
                         "added to its [faults]): inject a fault in every pair, at the STEP-th skill (default the "
@@ -105,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
         return _fail("--time-scale must be positive")
     if args.config is not None and args.in_process:
         return _fail("--in-process runs the embedded simulator; it cannot be combined with --config")
+    if args.no_log and args.log is not None:
+        return _fail("--no-log and --log contradict each other: give one")
     out = sys.stderr if args.json else sys.stdout
     overrides = {"use_contact": False} if args.no_contact else None
     spec: TreeSpec | None = None
@@ -167,7 +171,8 @@ def run(args: argparse.Namespace) -> int:
     _print_totals(summaries, out)
     if end_reason is not None:
         print(f"cell run: ended early: {end_reason}", file=sys.stderr)
-    return 0 if summaries and len(summaries) == args.pairs and all(s["success"] for s in summaries) else 1
+    complete = len(summaries) == args.pairs if args.control is None else len(summaries) >= 1
+    return 0 if summaries and complete and all(s["success"] for s in summaries) else 1
 
 
 def _run_pairs(args: argparse.Namespace, station: Any, spec: TreeSpec, recorder: Any, out: Any,
@@ -175,7 +180,7 @@ def _run_pairs(args: argparse.Namespace, station: Any, spec: TreeSpec, recorder:
     """The pairs under the PackML runtime, with the control server and the production log if asked."""
     from cell.control import CellControlServer
     from cell.packml import CellStateMachine
-    from cell.production_log import ProductionLog
+    from cell.production_log import ProductionLog, default_log_path
     from cell.runtime import CellRuntime
     from hal.transport.config import loopback_config, open_session
     from hal.transport.keys import KeySpace
@@ -185,21 +190,27 @@ def _run_pairs(args: argparse.Namespace, station: Any, spec: TreeSpec, recorder:
             print(json.dumps(summary), flush=True)
 
     machine = CellStateMachine()
-    log = ProductionLog(args.log) if args.log is not None else None
+    log = None if args.no_log else ProductionLog(args.log if args.log is not None else default_log_path())
+    if log is not None:
+        print(f"cell run: production log {log.path} (cell log; --no-log to record nothing)", file=out, flush=True)
     session = server = None
     try:
         if args.control is not None:
             keys = station.config.keys if hasattr(station, "config") else KeySpace()
-            if args.control == CONTROL_ON_STATION:
-                server = CellControlServer(station.session, machine, keys).start()
-            else:
-                session = open_session(loopback_config(listen=[args.control]))
-                server = CellControlServer(session, machine, keys).start()
-            print(f"cell run: PackML control on {args.control} ({keys.prefix}/cell/command); "
-                  "waiting for `cell command reset` and `cell command start`", file=out, flush=True)
+            host = station.session if args.control == CONTROL_ON_STATION else None
+            if host is None:
+                session = host = open_session(loopback_config(listen=[args.control]))
+            server = CellControlServer(host, machine, keys, on_order=lambda tree: runtime.select_tree(tree))
+        overrides = {"use_contact": False} if args.no_contact else None
         runtime = CellRuntime(station, spec, machine, log=log, auto=args.control is None, recorder=recorder,
                               quiet=False, out=out, pair_timeout_s=pair_timeout_s, on_summary=emit,
-                              wait_timeout_s=args.wait_s, faults=faults, exit_on_stop=args.exit_on_stop)
+                              wait_timeout_s=args.wait_s, faults=faults, exit_on_stop=args.exit_on_stop,
+                              tree_loader=lambda name: load_tree(name, overrides=overrides),
+                              orders=1 if args.control is None else None)
+        if server is not None:
+            server.start()
+            print(f"cell run: PackML control on {args.control} ({keys.prefix}/cell/command, cell/order); "
+                  "waiting for `cell command reset` and `cell command start`", file=out, flush=True)
         with _stop_on_signals(runtime):
             summaries = runtime.run(args.pairs, args.combo, args.seed)
         return summaries, runtime.end_reason

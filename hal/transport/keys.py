@@ -77,6 +77,11 @@ class KeySpace:
     def cell_command(self) -> str:
         return f"{self.prefix}/cell/command"
 
+    @property
+    def cell_order(self) -> str:
+        """Queryable: the next order's packing tree (``shoepack.cell_order/1``), taken in Idle only."""
+        return f"{self.prefix}/cell/order"
+
     def alive(self, device: str) -> str:
         """Liveliness token of a device (``arm``, ``gripper``, ``camera``, or another single chunk)."""
         if not isinstance(device, str) or not _NAME.match(device):

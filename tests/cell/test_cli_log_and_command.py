@@ -61,7 +61,8 @@ def test_cell_log_json_since_and_last(db: Path, capsys: pytest.CaptureFixture[st
 
 def test_cell_log_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["log", "--db", str(tmp_path / "nope.sqlite3")]) == 2
-    assert "no production log at" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "no production log at" in err and "`cell run` records every pair there unless given --no-log" in err
     bad = tmp_path / "bad.sqlite3"
     bad.write_text("hello" * 400)
     assert main(["log", "--db", str(bad)]) == 2

@@ -312,14 +312,14 @@ def test_a_pair_packs_through_the_router_with_the_arm_watchdog_on_and_spoofing_i
             spoofer.put(SECURED.arm_state, b'{"schema": "shoepack.arm_state/1", "spoofed": true}')
         assert _replies(operator, SECURED.arm_reset, b"", timeout=0.5) == []  # an operator cannot reach the arm
         argv = ["run", "--config", str(station_toml), "--control", "station", "--combo", "side+side-io", "--seed",
-                "1", "--json", "--wait-s", "30"]  # PackML control served through the router, commanded from it
+                "1", "--json", "--wait-s", "30", "--exit-on-stop"]  # PackML control through the router
         result: list[int] = []
         controller = threading.Thread(target=lambda: result.append(main(argv)), daemon=True)
         controller.start()
-        for command in ("reset", "start"):
-            _await_state(operator, "Idle" if command == "start" else "Stopped", controller)
+        for command, before in (("reset", "Stopped"), ("start", "Idle"), ("stop", "Complete")):
+            _await_state(operator, before, controller, timeout=120.0)
             assert send_command(operator, SECURED, command, timeout=5.0)["ok"], command
-        controller.join(timeout=120.0)
+        controller.join(timeout=60.0)
     finally:
         watcher.undeclare()
         spoofer.close()
