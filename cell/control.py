@@ -52,20 +52,19 @@ def encode_order(tree: str) -> bytes:
 
 def decode_order(payload: bytes) -> str:
     """The tree a ``cell/order`` payload names; MessageError names what is wrong."""
-    obj = parse_payload(payload, ORDER_SCHEMA)
-    tree = obj.get("tree")
-    if not isinstance(tree, str) or not tree.strip():
-        raise MessageError(f"tree: expected a tree name or file path (text), got {tree!r:.80}")
-    return tree
+    return _text_field(payload, ORDER_SCHEMA, "tree", "a tree name or file path")
 
 
 def decode_command(payload: bytes) -> str:
     """The command name in a ``cell/command`` payload; MessageError names what is wrong."""
-    obj = parse_payload(payload, COMMAND_SCHEMA)
-    name = obj.get("command")
-    if not isinstance(name, str) or not name.strip():
-        raise MessageError(f"command: expected a command name (text), got {name!r:.80}")
-    return name
+    return _text_field(payload, COMMAND_SCHEMA, "command", "a command name")
+
+
+def _text_field(payload: bytes, schema: str, name: str, what: str) -> str:
+    value = parse_payload(payload, schema).get(name)
+    if not isinstance(value, str) or not value.strip():
+        raise MessageError(f"{name}: expected {what} (text), got {value!r:.80}")
+    return value
 
 
 def state_message(state: State, step: str | None, fault: Fault | None, cell_id: str,
