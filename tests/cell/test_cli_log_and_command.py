@@ -86,7 +86,12 @@ def controller() -> Iterator[tuple[str, CellStateMachine]]:
     endpoint = free_loopback_endpoint()
     session = open_session(loopback_config(listen=[endpoint]))
     machine = CellStateMachine()
-    server = CellControlServer(session, machine, KeySpace("cell0")).start()
+    def order(tree: str) -> str:  # what the runtime does: take a known tree, refuse anything else by name
+        if tree != "sandal":
+            raise ValueError(f"no tree {tree!r}")
+        return "the next order runs sandal.yaml (sandal shoes)"
+
+    server = CellControlServer(session, machine, KeySpace("cell0"), on_order=order).start()
     try:
         yield endpoint, machine
     finally:
@@ -110,3 +115,15 @@ def test_cell_command_no_controller(capsys: pytest.CaptureFixture[str]) -> None:
     assert "no cell controller answered" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["command", "hold", "--connect", "tcp/10.0.0.1:7447"])
+
+
+def test_cell_command_order_changes_the_next_orders_tree_or_says_why_not(
+        controller: tuple[str, CellStateMachine], capsys: pytest.CaptureFixture[str]) -> None:
+    endpoint, _ = controller
+    assert main(["command", "order", "--tree", "sandal", "--connect", endpoint, "--timeout", "5"]) == 0
+    assert "order: accepted: the next order runs sandal.yaml (sandal shoes)" in capsys.readouterr().out
+    assert main(["command", "order", "--tree", "clog", "--connect", endpoint, "--timeout", "5"]) == 1
+    assert "cell/order refused: no tree 'clog'" in capsys.readouterr().err
+    assert main(["command", "order", "--connect", endpoint]) == 2
+    assert main(["command", "start", "--tree", "sandal", "--connect", endpoint]) == 2
+    assert "--tree goes with 'order'" in capsys.readouterr().err
