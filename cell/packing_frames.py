@@ -21,6 +21,7 @@ from cell.pairs import pack_pair
 from cell.station import DirectStation
 from hal.sim.render import Renderer
 from perception.dataset import CocoWriter
+from perception.provenance import DataOrigin
 from perception.types import Perception
 from trees.loader import load_tree
 
@@ -56,7 +57,8 @@ def write_packing_frames(out: str | Path, pairs: int, seed: int = 0, shoes: tupl
     if pairs <= 0:
         raise ValueError(f"pairs: need at least one, got {pairs}")
     renderer = Renderer(seed=seed)
-    writer = CocoWriter(out, renderer.intrinsics, renderer.world_T_camera)
+    writer = CocoWriter(out, renderer.intrinsics, renderer.world_T_camera,
+                        origin=DataOrigin("packing", seed, pairs))
     rng = np.random.default_rng(seed)
     trees = {shoe: load_tree(shoe) for shoe in shoes}
     frames = 0

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from hal.messages import CameraIntrinsics
 from hal.scene import SceneSnapshot, ShoeState, VisibleSide
 from hal.sim.render import ShoeLabel
+from perception.provenance import DataOrigin
 from perception.types import KEYPOINT_NAMES
 
 ANNOTATIONS = "annotations.json"
@@ -83,8 +84,10 @@ class CocoWriter:
     """Writes rendered frames and their labels as a COCO keypoints dataset."""
 
     def __init__(self, root: str | Path, intrinsics: CameraIntrinsics, world_T_camera: NDArray[np.float64],
-                 table_z: float = 0.0) -> None:
+                 table_z: float = 0.0, origin: DataOrigin | None = None) -> None:
         self.root = Path(root)
+        self.origin = origin
+        """What made the frames (perception.provenance), recorded in the annotation file's info."""
         (self.root / "images").mkdir(parents=True, exist_ok=True)
         (self.root / "depth").mkdir(parents=True, exist_ok=True)
         self._images: list[dict[str, Any]] = []
@@ -120,7 +123,10 @@ class CocoWriter:
                                "name": label.name, "yaw_deg": yaw, "roll_deg": roll}})
 
     def close(self) -> Path:
-        doc = {"info": {"description": "shoepack synthetic shoe keypoints"}, "camera": self._camera,
+        info: dict[str, Any] = {"description": "shoepack synthetic shoe keypoints"}
+        if self.origin is not None:
+            info["origin"] = self.origin.to_json()
+        doc = {"info": info, "camera": self._camera,
                "images": self._images, "annotations": self._annotations,
                "categories": [{"id": 1, "name": "shoe", "keypoints": list(KEYPOINT_NAMES), "skeleton": []}]}
         path = self.root / ANNOTATIONS

@@ -34,6 +34,7 @@ from perception.geometry import HEEL, INSIDE, OUTSIDE, TOE, TOPLINE, VISIBILITY_
     top_roll
 from perception.pipeline import KeypointModel, local_height
 from perception.network import update_weights_extra
+from perception.provenance import DataOrigin, check_unseen, dataset_origin, seen_origins, weights_provenance
 from perception.train import by_image, height_mapper, read_labelled_frame
 from perception.synth import write_dataset
 
@@ -194,6 +195,12 @@ def calibrate(data: str | Path | Sequence[str | Path], weights: str | Path) -> d
     """Choose the visibility threshold on held-out labelled sets (pooled) and store it in the weights file."""
     folders = [data] if isinstance(data, (str, Path)) else list(data)
     model = KeypointModel(weights)
+    for folder in folders:  # a threshold is chosen on held-out frames, not on the training set
+        origin = dataset_origin(folder)
+        if origin is not None and any(origin.overlaps(seen) for _, seen in seen_origins(
+                {"provenance": model.net.extra.get("provenance")})):
+            raise ValueError(f"{folder} ({origin.describe()}) is training data of these weights: calibrate on "
+                             "held-out frames")
     pooled: dict[str, list[Any]] = {"_confidences": [], "_gt": [], "_visible": [], "_keypoints": []}
     for folder in folders:
         report = evaluate(load_coco(folder), model, VISIBILITY_THRESHOLD)
@@ -202,7 +209,8 @@ def calibrate(data: str | Path | Sequence[str | Path], weights: str | Path) -> d
     threshold, accuracy = best_threshold(pooled["_confidences"], pooled["_gt"], pooled["_visible"],
                                          keypoints=pooled["_keypoints"])
     update_weights_extra(weights, threshold=threshold, threshold_data=[str(f) for f in folders],
-                         threshold_accuracy=accuracy)
+                         threshold_accuracy=accuracy, threshold_provenance=weights_provenance(
+                             [str(f) for f in folders], [dataset_origin(f) for f in folders]))
     return {"threshold": threshold, "state_and_side_accuracy": accuracy}
 
 
@@ -237,7 +245,9 @@ def _yaw_roll(kp: NDArray[np.float64], heights: NDArray[np.float64], s: Keypoint
 
 def evaluate_dataset(data: str | Path, weights: str | Path | None = None,
                      threshold: float | None = None) -> dict[str, Any]:
-    report = evaluate(load_coco(data), KeypointModel(weights), threshold)
+    model = KeypointModel(weights)
+    check_unseen(model.net.extra, dataset_origin(data), str(data))
+    report = evaluate(load_coco(data), model, threshold)
     report["data"] = str(data)
     return _public(report)
 
@@ -248,10 +258,12 @@ def _public(report: dict[str, Any]) -> dict[str, Any]:
 
 def evaluate_synthetic(n: int, seed: int = 7, weights: str | Path | None = None,
                        threshold: float | None = None) -> dict[str, Any]:
-    """Render ``n`` fresh frames (seed not used for training) and evaluate on them."""
+    """Render ``n`` fresh frames and evaluate on them; ValueError if ``seed`` made data the weights saw."""
+    model = KeypointModel(weights)
+    check_unseen(model.net.extra, DataOrigin("synth", seed), f"synthetic seed {seed}")
     with tempfile.TemporaryDirectory(prefix="shoepack-eval-") as tmp:
         write_dataset(tmp, n, seed)
-        report = evaluate(load_coco(tmp), KeypointModel(weights), threshold)
+        report = evaluate(load_coco(tmp), model, threshold)
     report["data"] = f"synthetic:{n}:seed={seed}"
     return _public(report)
 

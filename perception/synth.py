@@ -21,6 +21,7 @@ from hal.scene import (DEFAULT_BOX_CENTER, DEFAULT_BOX_YAW, SHOE_AREA, BoxPlacem
                        state_roll)
 from hal.sim.render import Renderer, ShoeLabel, rest_on_table
 from perception.dataset import CocoWriter
+from perception.provenance import DataOrigin
 
 NOMINAL_SIZES: dict[str, ShoeSize] = {
     "sports": ShoeSize(0.281, 0.105, 0.125),
@@ -150,7 +151,7 @@ def write_dataset(out: str | Path, n: int, seed: int = 0, renderer: Renderer | N
         raise ValueError(f"n: need at least one image, got {n}")
     renderer = renderer or Renderer(seed=seed)
     rng = np.random.default_rng(seed)
-    writer = CocoWriter(out, renderer.intrinsics, renderer.world_T_camera)
+    writer = CocoWriter(out, renderer.intrinsics, renderer.world_T_camera, origin=DataOrigin("synth", seed))
     iterator = range(n)
     for i in tqdm(iterator, desc="synth", unit="img", disable=not progress):
         snapshot, color, depth, labels = render_scene(renderer, rng, stamp=float(i))

@@ -29,6 +29,7 @@ from perception.deproject import HeightMapper
 from perception.detect import DepthDetector, masks_for_labels
 from perception.loss import ALPHA, SIGMA_PX, keypoint_loss
 from perception.network import KeypointNet, NetConfig, load_weights, save_weights
+from perception.provenance import dataset_origin, weights_provenance
 
 
 def to_tensor(crops: NDArray[np.uint8]) -> torch.Tensor:
@@ -133,6 +134,7 @@ def train(data: str | Path | Sequence[str | Path], out: str | Path, config: Trai
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     folders = [data] if isinstance(data, (str, Path)) else list(data)
+    provenance = weights_provenance([str(f) for f in folders], [dataset_origin(f) for f in folders])
     crops: list[BaseCrop] = []
     for folder in folders:
         dataset = load_coco(folder)
@@ -198,7 +200,7 @@ def train(data: str | Path | Sequence[str | Path], out: str | Path, config: Trai
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch + 1,
                     "history": history}, ckpt)
         save_weights(model, out, {"history": history, "data": [str(f) for f in folders],
-                                  "init": str(init) if init else None,
+                                  "provenance": provenance, "init": str(init) if init else None,
                                   "train_config": {
             k: v for k, v in cfg.__dict__.items() if k != "net"}})
     return {"history": history, "weights": str(out), "checkpoint": str(ckpt)}

@@ -3,8 +3,10 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
+from perception.evaluate import evaluate_synthetic
 from perception.network import NetConfig, load_weights
 from perception.synth import write_dataset
 from perception.train import TrainConfig, train
@@ -20,6 +22,10 @@ def test_short_training_lowers_the_loss_and_resumes(tmp_path: Path) -> None:
     assert len(losses) == 6
     assert losses[-1] < 0.7 * losses[0]
     net = load_weights(out)
+    (entry,) = net.extra["provenance"]["data"]  # the weights say what they learnt from
+    assert entry["origin"] == {"generator": "synth", "first_seed": 3, "seeds": 1}
+    with pytest.raises(ValueError, match="synth seed 3.*overlaps"):
+        evaluate_synthetic(2, seed=3, weights=out)
     with torch.inference_mode():
         assert net(torch.zeros(1, 3, 128, 128)).shape == (1, 5, 128, 128)
     # resume continues from the checkpoint instead of starting over
