@@ -14,6 +14,7 @@ the pair what it needed is no retry; a drop on the table is.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any, Protocol
 
 import py_trees
@@ -168,7 +169,10 @@ class Assess(py_trees.behaviour.Behaviour):
         pending, progress.pending = progress.pending, None
         if pending is not None:
             now = decisions.remaining_steps(sit, params)
-            if now > pending.remaining_before - 1:
+            missed = now > pending.remaining_before - 1
+            if progress.steps:
+                progress.steps[-1] = replace(progress.steps[-1], goal="missed" if missed else "achieved")
+            if missed:
                 progress.retries += 1
                 tries = progress.attempts[pending.signature] = progress.attempts.get(pending.signature, 0) + 1
                 if (tries > params.max_retries_per_step and params.use_contact

@@ -133,17 +133,26 @@ def check_param(name: str, value: Any) -> str | None:
 
 @dataclass(frozen=True)
 class StepRecord:
-    """One skill the tree ran: its name, the result value, the skill's message and the shoe it moved."""
+    """One skill the tree ran: its name, the result value, the skill's message and the shoe it moved.
+
+    ``result`` is what the skill says of its motion (``success``: it executed its plan); ``goal`` is what
+    the next perception says of the step: ``achieved`` (the pair is closer to packed) or ``missed``
+    (a retry), None until then or for a step that has none (the final go-home).
+    """
 
     skill: str
     result: str
     message: str = ""
     shoe_state: str | None = None
     robot_time_s: float = 0.0
+    goal: str | None = None
 
     def to_json(self) -> dict[str, Any]:
-        return {"skill": self.skill, "result": self.result, "message": self.message,
-                "shoe_state": self.shoe_state}
+        out: dict[str, Any] = {"skill": self.skill, "result": self.result, "message": self.message,
+                               "shoe_state": self.shoe_state}
+        if self.goal is not None:
+            out["goal"] = self.goal
+        return out
 
 
 @dataclass
@@ -165,9 +174,9 @@ class PackProgress:
     pending: PendingStep | None = None
     perception_failures: int = 0
     refused: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
+    """Per skill, the table positions where its planner refused (out of reach, no feasible motion)."""
     fallbacks: list[str] = field(default_factory=list)
     """Strategy changes made during the pair (e.g. leaving the contact method after repeated misses)."""
-    """Per skill, the table positions where its planner refused (out of reach, no feasible motion)."""
     give_up_reason: str | None = None
     halt_reason: str | None = None
 

@@ -102,16 +102,24 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
         print(f"{label}: {spec.shoe_type}, {combo}, seed {seed}", file=out, flush=True)
     world = getattr(station, "local_world", None)
     last_episode = getattr(world, "last_result", None)
-    shown = 0
+    shown = judged = 0
 
     def report_steps() -> None:
-        nonlocal shown, last_episode
+        nonlocal shown, judged, last_episode
+        if not quiet:  # what the perception after a step made of it: its goal achieved or missed
+            while judged < shown and progress.steps[judged].goal is not None:
+                step = progress.steps[judged]
+                print(f"  {'':<14} {'':<13} goal {step.goal}", file=out, flush=True)
+                judged += 1
+            if judged < shown and progress.steps[judged].skill == decisions.GO_HOME:
+                judged += 1  # the go-home has no goal to judge
         for step in progress.steps[shown:]:
             if hooks.step is not None:
                 hooks.step(step)
             if not quiet:
                 shoe = f" shoe {step.shoe_state}" if step.shoe_state else ""
-                print(f"  {STAGES.get(step.skill, ''):<14} {step.skill:<13} {step.result:<22} "
+                said = "executed" if step.result == "success" else step.result  # the motion, not the goal
+                print(f"  {STAGES.get(step.skill, ''):<14} {step.skill:<13} {said:<22} "
                       f"robot {step.robot_time_s:5.1f} s{shoe}  {step.message}".rstrip(), file=out, flush=True)
             if recorder is not None:
                 recorder.tree(root, f"{step.skill}: {step.result}")

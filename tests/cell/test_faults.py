@@ -324,3 +324,17 @@ def test_a_fault_that_cannot_apply_to_the_configured_station_is_refused_with_the
     finally:
         device.stop()
     assert rc == 2 and "heartbeat_stall needs the controller in the simulator's process" in capsys.readouterr().err
+
+
+def test_each_step_says_whether_its_goal_was_achieved_apart_from_whether_its_motion_ran(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """A grasp that closes on nothing: the motion ran to its end, the next perception says the goal was missed."""
+    assert main(["run", "--in-process", "--perception", "oracle", "--combo", "side+side-io", "--seed", "1",
+                 "--fault", "gripper_no_close", "--json", "--no-log"]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out.splitlines()[0])
+    goals = [(s["skill"], s["result"], s.get("goal")) for s in summary["steps"]]
+    assert goals[0] == ("place_first", "postcondition_failure", "missed")
+    assert [g for _, _, g in goals].count("missed") == summary["retries"] == 1
+    assert all(g == "achieved" for _, r, g in goals if r == "success")  # here every executed motion did its job
+    assert "place_first   executed" in captured.err and "goal missed" in captured.err
