@@ -160,6 +160,7 @@ class Assess(py_trees.behaviour.Behaviour):
         if sit is None:
             progress.perception_failures += 1
             problems = "; ".join(perception.problems) if perception is not None else "no perception"
+            progress.perception_problems.append(problems)
             if progress.perception_failures > params.max_perception_failures:
                 progress.give_up_reason = (f"perception failed {progress.perception_failures} times in a row: "
                                            f"{problems}")

@@ -173,6 +173,9 @@ class PackProgress:
     attempts: dict[str, int] = field(default_factory=dict)
     pending: PendingStep | None = None
     perception_failures: int = 0
+    """Unusable perceptions in a row (reset by a usable one)."""
+    perception_problems: list[str] = field(default_factory=list)
+    """Every unusable perception of the pair, with its problems (a lost frame, a shoe not found)."""
     refused: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
     """Per skill, the table positions where its planner refused (out of reach, no feasible motion)."""
     fallbacks: list[str] = field(default_factory=list)

@@ -20,9 +20,10 @@ simulator only) records every arm execute request, so tests can assert that no m
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -73,9 +74,14 @@ CATALOGUE: dict[str, FaultKind] = {f.name: f for f in (
                                  "controller stalls); the arm's watchdog must stop the arm", needs_zenoh=True),
     FaultKind("malformed_flood", "malformed messages flood arm/execute and gripper/command during a skill",
               needs_zenoh=True),
+    FaultKind("capture_flood", "another client floods camera/capture during a skill (requests it waits 0.2 s "
+                               "for each), ahead of the controller's next capture", needs_zenoh=True),
 )}
 
 FLOOD_MESSAGES = 200
+FLOOD_CAPTURES = 200
+"""capture_flood: requests queued at once; rendering them all would take far longer than a read timeout."""
+FLOOD_CAPTURE_WAIT_S = 0.2
 AFTER_SKILL = frozenset({"camera_killed"})
 """Faults acted out when the skill they fired at has ended (nothing moves then)."""
 
@@ -153,9 +159,9 @@ class FaultInjector:
         for request in self.requests:
             if CATALOGUE[request.name].needs_zenoh and not zenoh_station:
                 raise ValueError(f"fault {request.name!r} needs the zenoh station (not --in-process)")
-            if request.name == "malformed_flood":
+            if request.name in FLOODS:
                 if getattr(station.config, "zenoh_config", None) is not None:
-                    raise ValueError("fault 'malformed_flood' floods from a loopback session; this station is "
+                    raise ValueError(f"fault {request.name!r} floods from a loopback session; this station is "
                                      "reached through an explicit zenoh config file")
                 continue
             why = actuator.applies(request.name)
@@ -203,8 +209,8 @@ class FaultInjector:
         self.fired.append(Fired(self._pair, name, self._skill, self._step, time.monotonic()))
         if name in AFTER_SKILL:
             self._after_skill.append(name)
-        elif name == "malformed_flood":
-            threading.Thread(target=self._flood, name="malformed-flood", daemon=True).start()
+        elif name in FLOODS:
+            threading.Thread(target=FLOODS[name], args=(self._station,), name=name, daemon=True).start()
         else:
             self.actuator.fire(name)
 
@@ -226,24 +232,47 @@ class FaultInjector:
         """The operator's reset at the arm after a protective or emergency stop."""
         self.actuator.reset_arm()
 
-    def _flood(self) -> None:
-        """Malformed payloads on arm/execute and gripper/command from a second session (a rogue peer)."""
-        from hal.transport.config import loopback_config, open_session
 
-        station = self._station
-        keys = station.config.keys
-        session = open_session(loopback_config(connect=list(station.config.connect)))
-        try:
-            junk = (b"", b"{", b"\xff\xfe", b'{"schema": "nope"}', b"[1, 2, 3]", b'{"points": "x"}')
-            for i in range(FLOOD_MESSAGES):
-                payload = junk[i % len(junk)]
-                key = keys.arm_execute if i % 2 == 0 else keys.gripper_command
-                session.put(key, payload)
-                for reply in session.get(key, payload=payload, timeout=0.5):
-                    del reply  # the server's refusal; only that it answers, not what
-        finally:
-            session.close()
 
+def _malformed_flood(station: Any) -> None:
+    """Malformed payloads on arm/execute and gripper/command from a second session (a rogue peer)."""
+    keys = station.config.keys
+    with _second_session(station) as session:
+        junk = (b"", b"{", b"\xff\xfe", b'{"schema": "nope"}', b"[1, 2, 3]", b'{"points": "x"}')
+        for i in range(FLOOD_MESSAGES):
+            payload = junk[i % len(junk)]
+            key = keys.arm_execute if i % 2 == 0 else keys.gripper_command
+            session.put(key, payload)
+            for reply in session.get(key, payload=payload, timeout=0.5):
+                del reply  # the server's refusal; only that it answers, not what
+
+
+def _capture_flood(station: Any) -> None:
+    """FLOOD_CAPTURES capture requests at once from a second session that waits FLOOD_CAPTURE_WAIT_S for each."""
+    from hal.messages import CAPTURE_SCHEMA, dumps
+
+    request = dumps({"schema": CAPTURE_SCHEMA, "valid_for_s": FLOOD_CAPTURE_WAIT_S})
+    with _second_session(station) as session:
+        pending = [session.get(station.config.keys.camera_capture, payload=request, timeout=FLOOD_CAPTURE_WAIT_S)
+                   for _ in range(FLOOD_CAPTURES)]
+        for replies in pending:
+            for reply in replies:
+                del reply  # frames or "dropped"; the flood only asks
+
+
+@contextlib.contextmanager
+def _second_session(station: Any) -> Iterator[Any]:
+    from hal.transport.config import loopback_config, open_session
+
+    session = open_session(loopback_config(connect=list(station.config.connect)))
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+FLOODS: dict[str, Callable[[Any], None]] = {"malformed_flood": _malformed_flood, "capture_flood": _capture_flood}
+"""Faults acted out by a second zenoh session of the controller's process, on a thread of their own."""
 
 _NO_MOTIONS = MotionLog()
 

@@ -168,7 +168,8 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
                "toppling_count": progress.toppling_count, "retries": progress.retries,
                "robot_time_s": round(sum(s.robot_time_s for s in progress.steps), 3),
                "wall_time_s": round(time.monotonic() - started, 3),
-               "steps": [s.to_json() for s in progress.steps], "failure": failure, "final": final}
+               "steps": [s.to_json() for s in progress.steps], "failure": failure, "final": final,
+               "perception_problems": list(progress.perception_problems)}
     if interrupted is not None:
         summary["interrupted"] = interrupted
     if progress.halt_reason is not None:

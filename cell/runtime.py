@@ -535,6 +535,7 @@ def _merged(cycle: _Cycle, ended_by: str | None) -> dict[str, Any]:
     for key in ("robot_time_s", "wall_time_s"):
         last[key] = round(sum(float(a[key]) for a in cycle.attempts), 3)
     last["steps"] = list(cycle.steps)
+    last["perception_problems"] = [p for a in cycle.attempts for p in a.get("perception_problems", [])]
     last["interruptions"] = list(cycle.interruptions)
     if ended_by is not None:  # held or suspended, and never resumed
         last["success"] = False

@@ -22,6 +22,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+CAPTURE_SCHEMA = "shoepack.camera_capture/1"
+"""Optional payload of ``camera/capture``: ``{"schema": ..., "valid_for_s": s}`` (how long its sender waits)."""
 N_JOINTS = 6
 MAX_PAYLOAD_BYTES = 1_000_000
 """Largest JSON control payload a device accepts; bigger requests are refused unread."""
@@ -98,6 +100,22 @@ def parse_payload(payload: bytes | str, expected_schema: str) -> dict[str, Any]:
             raise MessageError(f"unsupported schema version {schema!r}; this device speaks {expected_schema!r}")
         raise MessageError(f"wrong schema {schema!r}; expected {expected_schema!r}")
     return obj
+
+
+def capture_validity(payload: bytes) -> float | None:
+    """The ``valid_for_s`` of a ``camera/capture`` request (None: an empty request, valid until served).
+
+    MessageError names what is wrong with a payload that is not a capture request.
+    """
+    if not payload:
+        return None
+    obj = parse_payload(payload, CAPTURE_SCHEMA)
+    if obj.get("valid_for_s") is None:
+        return None
+    valid = _finite_number("valid_for_s", obj["valid_for_s"])
+    if valid <= 0:
+        raise MessageError(f"valid_for_s: {valid} is not a positive time")
+    return valid
 
 
 def dumps(obj: dict[str, Any]) -> bytes:

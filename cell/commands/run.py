@@ -89,7 +89,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                         "added to its [faults]): inject a fault in every pair, at the STEP-th skill (default the "
                         "first it applies to); repeatable. Names: slip, topple_overshoot, contact_wrong, camera_lost, "
                         "camera_black, depth_holes, camera_stall, protective_stop, estop, gripper_no_close, device_killed, "
-                        "camera_killed, link_drop, heartbeat_stall, malformed_flood (docs/operations.md)")
+                        "camera_killed, link_drop, heartbeat_stall, malformed_flood, capture_flood (docs/operations.md)")
     p.add_argument("--in-process", action="store_true",
                    help="tests/benchmarks only: call the simulated devices directly instead of over zenoh")
     p.set_defaults(func=run)

@@ -30,6 +30,7 @@ from hal.interfaces import (
     Gripper,
 )
 from hal.messages import (
+    CAPTURE_SCHEMA,
     CameraInfo,
     GripperCommand,
     GripperState,
@@ -397,8 +398,11 @@ class ZenohCamera(_ZenohDevice, Camera):
             raise DeviceError(f"{self.keys.camera_info}: reply without valid info: {exc}") from exc
 
     def read(self, timeout: float | None = None) -> RgbdFrame:
+        """One frame; the request is valid for as long as this call waits (the camera drops it after)."""
         self._require_connected()
-        sample = self._request(self.keys.camera_capture, None, self.timeout if timeout is None else timeout)
+        wait = self.timeout if timeout is None else timeout
+        request = dumps({"schema": CAPTURE_SCHEMA, "valid_for_s": wait})
+        sample = self._request(self.keys.camera_capture, request, wait)
         data = sample.payload.to_bytes()
         if sample.encoding != BYTES:
             reply = Reply.from_bytes(data)

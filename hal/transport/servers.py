@@ -26,6 +26,7 @@ from hal.messages import (
     GripperCommand,
     JointTrajectory,
     MessageError,
+    capture_validity,
     dumps,
     encode_frame,
     ok_reply,
@@ -35,7 +36,7 @@ from hal.robot import UR5E_LIMITS, JointLimits
 from hal.trajectory_limits import START_TOLERANCE, validate_trajectory
 from hal.transport.heartbeat import parse_heartbeat
 from hal.transport.keys import ARM, CAMERA, GRIPPER, KeySpace
-from hal.transport.serving import PeriodicThread, Worker, query_worker
+from hal.transport.serving import PeriodicThread, Stamped, Worker, query_worker, stamped_query_worker
 from hal.transport.wire import BYTES, JSON, log, query_payload, refusal, send_reply, stamp_attachment
 
 
@@ -54,6 +55,11 @@ class _DeviceServer:
 
     def _queryable(self, key: str, worker: Worker[zenoh.Query]) -> None:
         self._declared.append(self.session.declare_queryable(key, worker.enqueue))
+        self._threads.append(worker)
+
+    def _stamped_queryable(self, key: str, worker: Worker[Stamped]) -> None:
+        """Queries handed over with their arrival time, so a handler can drop one its sender gave up on."""
+        self._declared.append(self.session.declare_queryable(key, lambda q: worker.enqueue((time.monotonic(), q))))
         self._threads.append(worker)
 
     def _declare(self) -> None:
@@ -274,19 +280,14 @@ class GripperServer(_DeviceServer):
             self.keys.gripper_state, encoding=JSON, congestion_control=zenoh.CongestionControl.DROP, express=True)
         self._declared.append(self._publisher)
         self._threads.append(PeriodicThread("gripper-state", self.state_rate_hz, self._publish_state))
-        worker: Worker[tuple[float, zenoh.Query]] = Worker(
-            "gripper-command", self._on_command,
-            lambda item, exc: send_reply(item[1], refusal(f"internal device error: {type(exc).__name__}: {exc}")))
-        self._declared.append(self.session.declare_queryable(
-            self.keys.gripper_command, lambda query: worker.enqueue((time.monotonic(), query))))
-        self._threads.append(worker)
+        self._stamped_queryable(self.keys.gripper_command, stamped_query_worker("gripper-command", self._on_command))
 
     def _publish_state(self) -> None:
         assert self._publisher is not None
         self._seq += 1
         self._publisher.put(dumps(self.gripper.read_state().to_json()), attachment=stamp_attachment(self._seq))
 
-    def _on_command(self, item: tuple[float, zenoh.Query]) -> None:
+    def _on_command(self, item: Stamped) -> None:
         arrived, query = item
         try:
             command = GripperCommand.from_json(parse_payload(query_payload(query), GripperCommand.SCHEMA))
@@ -320,13 +321,25 @@ class CameraServer(_DeviceServer):
 
     def _declare(self) -> None:
         self._queryable(self.keys.camera_info, query_worker("camera-info", self._on_info))
-        self._queryable(self.keys.camera_capture, query_worker("camera-capture", self._on_capture))
+        self._stamped_queryable(self.keys.camera_capture, stamped_query_worker("camera-capture", self._on_capture))
 
     def _on_info(self, query: zenoh.Query) -> None:
         info: CameraInfo = self.camera.info()
         send_reply(query, ok_reply(info=info.to_json()))
 
-    def _on_capture(self, query: zenoh.Query) -> None:
+    def _on_capture(self, item: Stamped) -> None:
+        """Captures run in arrival order; one whose sender has stopped waiting is dropped, not rendered."""
+        arrived, query = item
+        try:
+            valid_for_s = capture_validity(query_payload(query))
+        except MessageError as exc:
+            send_reply(query, refusal(f"camera/capture refused: {exc}"))
+            return
+        waited = time.monotonic() - arrived
+        if valid_for_s is not None and waited > valid_for_s:
+            send_reply(query, refusal(f"camera/capture dropped: it waited {waited:.2f} s behind other captures, "
+                                      f"longer than its sender's {valid_for_s:.2f} s"))
+            return
         try:
             frame = self.camera.read()
         except DeviceError as exc:

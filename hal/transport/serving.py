@@ -58,6 +58,17 @@ class Worker(Generic[T]):
                     self._on_error(item, exc)  # type: ignore[arg-type]
 
 
+Stamped = tuple[float, zenoh.Query]
+"""A query with the time it arrived (time.monotonic()): for requests that expire while they wait."""
+
+
+def stamped_query_worker(name: str, handle: Callable[[Stamped], None]) -> Worker[Stamped]:
+    """A worker for stamped queries whose unexpected failures still get an error reply."""
+    def on_error(item: Stamped, exc: Exception) -> None:
+        send_reply(item[1], refusal(f"internal device error: {type(exc).__name__}: {exc}"))
+    return Worker(name, handle, on_error)
+
+
 def query_worker(name: str, handle: Callable[[zenoh.Query], None]) -> Worker[zenoh.Query]:
     """A worker for queries whose unexpected failures still get an error reply."""
     def on_error(query: zenoh.Query, exc: Exception) -> None:

@@ -276,6 +276,15 @@ def test_a_malformed_flood_on_the_command_keys_is_refused_and_the_pair_packs() -
     assert summaries[0]["success"] and machine.state is State.COMPLETE
 
 
+def test_a_capture_flood_from_another_client_does_not_starve_the_camera_pipeline() -> None:
+    station = ZenohStation.embedded("sports", "sports", seed=1, perception="keypointnet")
+    summaries, injector, machine, _ = _run(station, "capture_flood", "side+side-io")
+    assert [f.name for f in injector.fired] == ["capture_flood"]
+    assert summaries[0]["success"] is True, summaries[0]["failure"]
+    assert summaries[0]["perception_problems"] == []  # the controller's captures were never starved
+    assert summaries[0]["retries"] == 0 and machine.state is State.COMPLETE
+
+
 def test_malformed_flood_needs_the_zenoh_station() -> None:
     station = _station()
     try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -226,3 +227,25 @@ def test_gripper_commands_whose_senders_gave_up_are_dropped_not_run(served_realt
     state = s.gripper.command(GripperCommand(close=False), timeout=10.0)  # a patient caller behind them
     assert state.closed is False
     assert len(s.world.gripper_calls) <= 3  # the first impatient one (maybe two) ran; the rest were dropped
+
+
+def test_captures_whose_senders_gave_up_are_dropped_not_rendered(served: Served) -> None:
+    s = served
+    rendered: list[int] = []
+    read = s.station.camera.read
+
+    def counted(timeout: float | None = None) -> Any:  # a render that takes 50 ms, as a real frame may
+        rendered.append(1)
+        time.sleep(0.05)
+        return read(timeout)
+
+    s.station.camera.read = counted  # type: ignore[method-assign]
+    impatient = json.dumps({"schema": "shoepack.camera_capture/1", "valid_for_s": 0.05}).encode()
+    for _ in range(50):  # each render takes longer than these callers wait
+        s.client_session.get(s.keys.camera_capture, payload=impatient, timeout=0.05)
+    frame = s.camera.read(timeout=10.0)  # a patient caller behind them gets its frame
+    assert frame.depth.shape == (480, 640)
+    assert len(rendered) <= 5, f"{len(rendered)} of 51 captures rendered"  # the flood was dropped, not rendered
+    bad = json.dumps({"schema": "shoepack.camera_capture/1", "valid_for_s": "soon"}).encode()
+    (reply,) = list(s.client_session.get(s.keys.camera_capture, payload=bad, timeout=5.0))
+    assert reply.ok is not None and b"camera/capture refused: valid_for_s: expected a number" in reply.ok.payload.to_bytes()
