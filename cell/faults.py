@@ -268,7 +268,7 @@ def _second_session(station: Any) -> Iterator[Any]:
     try:
         yield session
     finally:
-        session.close()
+        session.close()  # type: ignore[no-untyped-call]
 
 
 FLOODS: dict[str, Callable[[Any], None]] = {"malformed_flood": _malformed_flood, "capture_flood": _capture_flood}
