@@ -132,7 +132,8 @@ def main() -> int:
         assert devices.stdout is not None
         print(devices.stdout.readline().strip(), flush=True)
         controller = subprocess.Popen([sys.executable, "-m", "cell", "run", "--config", str(config), "--control",
-                                       control_ep, "--combo", "top+side", "--pairs", "1000", "--wait-s", "120"],
+                                       control_ep, "--combo", "top+side", "--pairs", "1000", "--wait-s", "120",
+                                       "--no-log"],
                                       cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         session = open_session(loopback_config(connect=[device_ep, control_ep]))
         samples = Samples()
