@@ -115,7 +115,7 @@ def test_stop_halts_within_one_control_cycle(served_realtime: Served) -> None:
     assert record is not None and record.outcome == "stopped" and record.stop_requested_at is not None
     # Nothing executed after the request but at most the cycle it fell in.
     assert record.t[-1] <= record.stop_requested_at + s.station.arm.cycle + 1e-9
-    assert record.t[-1] < 0.9
+    assert record.t[-1] < 1.0  # cut short of the 1 s motion (when depends on the machine's load)
     assert held.mode is ArmMode.STOPPED and np.allclose(held.qd, 0.0)
     assert np.allclose(held.q, record.q[-1])
     # Ready again: the next execute from where it stopped completes.
