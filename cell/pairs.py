@@ -57,6 +57,17 @@ class PairHooks:
     step: Callable[[StepRecord], None] | None = None
 
 
+def simulated_shoe(station: Any) -> str | None:
+    """The shoe type a simulated station holds (its sim control's info, or the in-process world); None on a
+    real station, which packs whatever is fed."""
+    control = station.control
+    info = control.info() if control is not None and hasattr(control, "info") else None
+    if info:
+        return str(info["shoe"])
+    world = getattr(station, "world", None)
+    return None if world is None else str(world.shoe_model.name)
+
+
 def pick_combo(station: Any, combo: str, seed: int) -> str:
     if combo != "random":
         return combo
@@ -85,7 +96,7 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
     try:  # a pair starts with the arm at home, wherever the last pair left it
         station.skills.home(interrupted=hooks.gate)
     except MotionInterrupted as exc:
-        return _not_started(station, spec, combo, seed, str(exc), time.monotonic() - started)
+        return _not_started(spec, combo, seed, str(exc), time.monotonic() - started)
     if control is not None and reset:
         combo = pick_combo(station, combo, seed)
         control.reset(combo, seed)
@@ -179,8 +190,7 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
     return summary
 
 
-def _not_started(station: Any, spec: TreeSpec, combo: str, seed: int, reason: str,
-                 wall_s: float) -> dict[str, Any]:
+def _not_started(spec: TreeSpec, combo: str, seed: int, reason: str, wall_s: float) -> dict[str, Any]:
     """The summary of a pair interrupted during the home move before it: nothing of it ran."""
     return {"success": False, "combo": combo, "shoe": spec.shoe_type, "seed": seed, "tree": str(spec.path),
             "toppling_count": 0, "retries": 0, "robot_time_s": 0.0, "wall_time_s": round(wall_s, 3), "steps": [],

@@ -35,7 +35,7 @@ import py_trees
 
 from behaviours.world_model import StepRecord
 from cell.packml import WAIT_STATES, CellStateMachine, Command, Severity, State, Transition
-from cell.pairs import PAIR_TIMEOUT_S, PairHooks, pack_pair, pick_combo
+from cell.pairs import PAIR_TIMEOUT_S, PairHooks, pack_pair, pick_combo, simulated_shoe
 from cell.production_log import Outcome, ProductionLog
 from hal.interfaces import CommandRefusedError, DeviceError
 from hal.messages import NEEDS_RESET, ArmMode, GripperCommand
@@ -154,23 +154,12 @@ class CellRuntime:
         if state is not State.IDLE:
             raise ValueError(f"the next order's tree is chosen in Idle; the cell is {state.value}")
         spec = self.tree_loader(name)
-        held = self._station_shoe()
+        held = simulated_shoe(self.station)
         if held is not None and spec.shoe_type != held:
             raise ValueError(f"tree {name!r} is for {spec.shoe_type!r} shoes but the simulated station holds "
                              f"{held!r} shoes")
         self._next_spec = spec
         return f"the next order runs {spec.path} ({spec.shoe_type} shoes)"
-
-    def _station_shoe(self) -> str | None:
-        """The shoe type a simulated station holds (None on a real station: whatever is fed)."""
-        control = self.station.control
-        if control is None:
-            return None
-        info = control.info() if hasattr(control, "info") else None
-        if info:
-            return str(info["shoe"])
-        world = getattr(self.station, "world", None)
-        return None if world is None else str(world.shoe_model.name)
 
     def request_exit(self, reason: str) -> None:
         """End the run (a signal): the cell is stopped as by an operator's stop and the run returns at rest.

@@ -63,6 +63,13 @@ def _finite_number(name: str, value: Any) -> float:
     return number
 
 
+def _positive_seconds(name: str, value: Any) -> float:
+    seconds = _finite_number(name, value)
+    if seconds <= 0:
+        raise MessageError(f"{name}: {seconds} is not a positive time")
+    return seconds
+
+
 MAX_INTEGER_DIGITS = 32
 """Longest integer literal a payload may hold (longer ones are refused before they are converted)."""
 
@@ -112,10 +119,7 @@ def capture_validity(payload: bytes) -> float | None:
     obj = parse_payload(payload, CAPTURE_SCHEMA)
     if obj.get("valid_for_s") is None:
         return None
-    valid = _finite_number("valid_for_s", obj["valid_for_s"])
-    if valid <= 0:
-        raise MessageError(f"valid_for_s: {valid} is not a positive time")
-    return valid
+    return _positive_seconds("valid_for_s", obj["valid_for_s"])
 
 
 def dumps(obj: dict[str, Any]) -> bytes:
@@ -291,10 +295,7 @@ class GripperCommand:
             raise MessageError(f"pressure: {p} is outside 0..1")
         object.__setattr__(self, "pressure", p)
         if self.valid_for_s is not None:
-            valid = _finite_number("valid_for_s", self.valid_for_s)
-            if valid <= 0:
-                raise MessageError(f"valid_for_s: {valid} is not a positive time")
-            object.__setattr__(self, "valid_for_s", valid)
+            object.__setattr__(self, "valid_for_s", _positive_seconds("valid_for_s", self.valid_for_s))
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"schema": self.SCHEMA, "close": self.close, "pressure": self.pressure}

@@ -28,7 +28,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from cell.pairs import PAIR_TIMEOUT_S, STAGES, PairHooks, pack_pair, pick_combo
+from cell.pairs import PAIR_TIMEOUT_S, STAGES, PairHooks, pack_pair, pick_combo, simulated_shoe
 from cell.production_log import ProductionLogError
 from hal.interfaces import DeviceError
 from hal.scene import COMBINATIONS
@@ -277,9 +277,7 @@ def _open_station(args: argparse.Namespace) -> Any:
 
 def _station_shoe(station: Any, wanted: str | None) -> str:
     """The shoe type the tree is for: the simulated station's (checked against ``--shoe``) or ``--shoe``."""
-    control = station.control
-    info = control.info() if control is not None and hasattr(control, "info") else None
-    actual = info["shoe"] if info else (station.world.shoe_model.name if hasattr(station, "world") else None)
+    actual = simulated_shoe(station)
     if actual is not None and wanted is not None and wanted != actual:
         raise ValueError(f"--shoe {wanted!r} but the station simulates {actual!r} shoes")
     shoe = wanted or actual
