@@ -24,7 +24,7 @@ import pytest
 import zenoh
 
 from cell.cli import main
-from cell.control import CellControlError, CellControlServer, read_state, send_command
+from cell.control import CellControlError, CellControlServer, read_state, send_command, send_order
 from cell.packml import CellStateMachine, State
 from hal.transport.config import free_loopback_port
 from hal.transport.keys import KeySpace
@@ -318,6 +318,8 @@ def test_a_pair_packs_through_the_router_with_the_arm_watchdog_on_and_spoofing_i
         controller.start()
         for command, before in (("reset", "Stopped"), ("start", "Idle"), ("stop", "Complete")):
             _await_state(operator, before, controller, timeout=120.0)
+            if command == "start":  # changeover through the router too: the operator chooses the order's tree
+                assert send_order(operator, SECURED, "sports")["ok"]
             assert send_command(operator, SECURED, command, timeout=5.0)["ok"], command
         controller.join(timeout=60.0)
     finally:
