@@ -23,7 +23,7 @@ from py_trees.common import Access, Status
 from behaviours import decisions
 from behaviours import world_model as wm
 from behaviours.conditions import current_situation
-from perception.types import Perception
+from domain.perceived import Perception
 from skills.results import SkillPlanningError, SkillResult, SkillStatus
 
 

@@ -15,7 +15,7 @@ from py_trees.common import Access, Status
 
 from behaviours import decisions
 from behaviours import world_model as wm
-from perception.types import Perception
+from domain.perceived import Perception
 
 
 def current_situation(perception: Perception | None) -> decisions.Situation | None:

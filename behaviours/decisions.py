@@ -20,8 +20,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from behaviours.world_model import PackParams, ReorientChoice
-from hal.scene import ShoeState, VisibleSide
-from perception.types import KEYPOINT_NAMES, Perception
+from domain.perceived import KEYPOINT_NAMES, Perception
+from domain.scene import ShoeState, VisibleSide
 
 PUSH = "push"
 TOPPLE_SIDE = "topple_side"
@@ -113,7 +113,7 @@ def pair_seen(sit: Situation) -> bool:
 
 
 def combination(sit: Situation) -> str | None:
-    """The pair's combination name (hal.scene.COMBINATIONS), wherever the shoes lie; None without a pair."""
+    """The pair's combination name (domain.scene.COMBINATIONS), wherever the shoes lie; None without a pair."""
     if not pair_seen(sit):
         return None
     a, b = sorted(sit.shoes, key=lambda s: ("top", "side", "bottom").index(str(s.state)))

@@ -16,7 +16,7 @@ import py_trees
 from py_trees.common import Access, Status
 
 from behaviours import world_model as wm
-from perception.types import Perception
+from domain.perceived import Perception
 
 
 class PerceptionSource(Protocol):

@@ -3,7 +3,7 @@
 Every leaf reaches these through a blackboard client that registers only the keys it needs, with
 READ or WRITE access, so a reader of a behaviour's ``__init__`` sees what it touches. The values:
 
-- ``/pack/perception``: the latest :class:`perception.types.Perception` (written by ``Perceive``).
+- ``/pack/perception``: the latest :class:`domain.perceived.Perception` (written by ``Perceive``).
 - ``/pack/progress``: a :class:`PackProgress`, the pair's running record (steps, topples, retries,
   the step awaiting judgement, why the tree gave up).
 - ``/pack/params``: the :class:`PackParams` of the shoe type (from the tree file).
@@ -19,7 +19,7 @@ from typing import Any
 
 import py_trees
 
-from hal.scene import VisibleSide
+from domain.scene import VisibleSide
 from skills.params import SideRotation
 
 NAMESPACE = "/pack"

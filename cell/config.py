@@ -18,9 +18,14 @@ import numpy as np
 import zenoh
 from numpy.typing import NDArray
 
-from hal.scene import default_camera_pose
-from hal.transport.config import DEFAULT_ENDPOINT, DEFAULT_LEASE_MS, check_loopback_endpoint, load_config, \
-    loopback_config
+from domain.scene import default_camera_pose
+from hal.transport.config import (
+    DEFAULT_ENDPOINT,
+    DEFAULT_LEASE_MS,
+    check_loopback_endpoint,
+    load_config,
+    loopback_config,
+)
 from hal.transport.keys import KeySpace
 
 PERCEPTION_MODES = ("keypointnet", "oracle")

@@ -29,8 +29,8 @@ from hal.interfaces import CommandRefusedError, DeviceError
 from hal.messages import ArmMode, GripperCommand, GripperState, MessageError, RgbdFrame, parse_payload
 from hal.transport.clients import DEFAULT_TIMEOUT, _ZenohDevice
 from hal.transport.keys import ARM, CAMERA, GRIPPER, KeySpace
-from hal.transport.serving import Worker, query_worker
 from hal.transport.servers import ArmServer, CameraServer, GripperServer
+from hal.transport.serving import Worker, query_worker
 from hal.transport.wire import log, query_payload, refusal, send_reply
 
 LINK_DROP_S = 2.0

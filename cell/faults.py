@@ -31,8 +31,8 @@ import numpy as np
 
 from behaviours import decisions
 from cell.fault_actuator import LINK_DROP_S, FaultActuator, MotionLog, RemoteFaults
+from domain.perceived import Perception
 from hal.interfaces import DeviceError
-from perception.types import Perception
 
 __all__ = ["CATALOGUE", "LINK_DROP_S", "CameraCheckedOracle", "FaultInjector", "FaultRequest", "MotionLog",
            "parse_fault", "parse_faults"]

@@ -19,10 +19,10 @@ from tqdm import tqdm
 from cell.bench.suites import PAPER_SHOES, combos_for
 from cell.pairs import pack_pair
 from cell.station import DirectStation
+from domain.perceived import Perception
 from hal.sim.render import Renderer
 from perception.dataset import CocoWriter
 from perception.provenance import DataOrigin
-from perception.types import Perception
 from trees.loader import load_tree
 
 PERCEPTION_NOISE_M = 0.004

@@ -21,8 +21,8 @@ import numpy as np
 import py_trees
 from numpy.typing import NDArray
 
+from domain.perceived import Perception
 from hal.messages import CameraIntrinsics, RgbdFrame
-from perception.types import Perception
 
 KEYPOINT_COLOURS = ((230, 40, 40), (40, 90, 230), (240, 210, 30), (220, 40, 220), (30, 210, 230))
 BOX_COLOUR = (40, 200, 60)

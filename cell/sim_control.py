@@ -4,7 +4,7 @@ A real station has no such keys. A simulated one (``cell devices --sim`` or the 
 ``cell run``) serves, next to the arm, gripper and camera:
 
 - ``shoepack/<cell>/sim/reset`` (queryable): ``{"schema": "shoepack.sim_reset/1", "combo": C, "seed": N}``
-  puts a fresh pair on the table in combination C (``hal.scene.COMBINATIONS``); reply
+  puts a fresh pair on the table in combination C (``domain.scene.COMBINATIONS``); reply
   ``shoepack.reply/1`` with ``world`` (the dump below) or ``ok: false`` naming the problem.
 - ``shoepack/<cell>/sim/world`` (queryable, no payload): reply with ``world`` = ``CellWorld.dump()``
   (box, shoes, checks of eqs. 6-9), ``snapshot`` (the full scene for ground-truth perception, see
@@ -26,11 +26,20 @@ from typing import Any, Self
 import numpy as np
 import zenoh
 
+from domain.catalogue.loader import load_box, load_shoe
+from domain.scene import (
+    COMBINATIONS,
+    BoxPlacement,
+    Handedness,
+    SceneSnapshot,
+    ShoeInScene,
+    ShoePose,
+    ShoeSize,
+    ShoeState,
+    VisibleSide,
+)
 from hal.interfaces import DeviceError
 from hal.messages import MessageError, parse_payload
-from hal.scene import (COMBINATIONS, BoxPlacement, Handedness, SceneSnapshot, ShoeInScene, ShoePose, ShoeSize,
-                       ShoeState, VisibleSide)
-from hal.sim.catalogue.loader import load_box, load_shoe
 from hal.sim.station import SimStation, StationServers
 from hal.sim.world import CellWorld
 from hal.transport.clients import DEFAULT_TIMEOUT, _ZenohDevice

@@ -30,9 +30,10 @@ from behaviours.world_model import PackParams
 from cell.config import StationConfig
 from cell.fault_actuator import DeviceServing
 from cell.sim_control import SimulatedCell, SimWorldClient, possible_combos
+from domain.catalogue.loader import load_box, load_shoe
+from domain.perceived import Perception
+from domain.scene import SceneSnapshot
 from hal.robot import HOME_Q, RobotDescription, default_robot
-from hal.scene import SceneSnapshot
-from hal.sim.catalogue.loader import load_box, load_shoe
 from hal.sim.devices import DEFAULT_WATCHDOG_S
 from hal.sim.station import SimStation
 from hal.sim.world import CellWorld
@@ -40,7 +41,6 @@ from hal.transport.clients import ZenohArm, ZenohCamera, ZenohGripper
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
 from perception.oracle import oracle_perception
-from perception.types import Perception
 from skills.contact_place import plan_contact_place
 from skills.executor import PlanExecution
 from skills.params import ContactPlaceParams, PickPlaceParams, PushParams, ToppleParams

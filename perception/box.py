@@ -4,7 +4,7 @@ A box seen from above (or with its lid, or a wall seen in perspective) has more 
 corners. Its four right-angle corners are the convex-hull points nearest to the four corners of the
 minimum-area rectangle of the contour. From those corners (deprojected on the rim plane) follow the
 box axes, its centre and size, and P_A (middle of the short rim at +X), P_B and P_C (middles of the
-long rims at +Y and -Y), the convention of :meth:`hal.scene.BoxPlacement.keypoints`.
+long rims at +Y and -Y), the convention of :meth:`domain.scene.BoxPlacement.keypoints`.
 
 The box is symmetric under a half turn, so the sign of its X axis is a convention: X points along
 the long side towards +x of the base frame (towards +y when the long side is across x).
@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perception.types import PerceivedBox
+from domain.perceived import PerceivedBox
 
 
 def box_corners(contour: NDArray[np.generic]) -> NDArray[np.float64]:

@@ -26,11 +26,11 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from domain.perceived import KEYPOINT_NAMES
+from domain.scene import SceneSnapshot, ShoeState, VisibleSide
 from hal.messages import CameraIntrinsics
-from hal.scene import SceneSnapshot, ShoeState, VisibleSide
 from hal.sim.render import ShoeLabel
 from perception.provenance import DataOrigin
-from perception.types import KEYPOINT_NAMES
 
 ANNOTATIONS = "annotations.json"
 

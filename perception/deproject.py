@@ -1,7 +1,7 @@
 """Pixels + depth -> robot base frame, through the intrinsics and the camera extrinsics.
 
 ``world_T_camera`` is the camera's optical frame in the base frame (a station config value; the sim
-default is :func:`hal.scene.default_camera_pose`). Depth is the optical-frame z (what a D415
+default is :func:`domain.scene.default_camera_pose`). Depth is the optical-frame z (what a D415
 reports), so a pixel (u, v) with depth d is ``d * ((u - cx) / fx, (v - cy) / fy, 1)`` in the camera.
 """
 

@@ -19,24 +19,33 @@ from __future__ import annotations
 import math
 import tempfile
 import time
-from pathlib import Path
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hal.scene import ShoeState, VisibleSide
+from domain.scene import ShoeState, VisibleSide
 from perception.crop import apply_matrix, invert_matrix, shoe_crop_matrix, warp
 from perception.dataset import CocoDataset, KeypointSample, load_coco
 from perception.deproject import HeightMapper, intersect_plane_z
-from perception.geometry import HEEL, INSIDE, OUTSIDE, TOE, TOPLINE, VISIBILITY_THRESHOLD, classify_state, grasp_yaw, \
-    top_roll
-from perception.pipeline import KeypointModel, local_height
+from perception.geometry import (
+    HEEL,
+    INSIDE,
+    OUTSIDE,
+    TOE,
+    TOPLINE,
+    VISIBILITY_THRESHOLD,
+    classify_state,
+    grasp_yaw,
+    top_roll,
+)
 from perception.network import update_weights_extra
+from perception.pipeline import KeypointModel, local_height
 from perception.provenance import DataOrigin, check_unseen, dataset_origin, seen_origins, weights_provenance
-from perception.train import by_image, height_mapper, read_labelled_frame
 from perception.synth import write_dataset
+from perception.train import by_image, height_mapper, read_labelled_frame
 
 PAPER: dict[str, Any] = {"keypoint_error": 0.01774, "state_precision": {"top": 0.9565, "side": 0.9722, "bottom": 1.0},
                          "yaw_error_deg": 1.0921, "roll_error_deg": 4.2632, "fps": 36.0}

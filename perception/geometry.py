@@ -14,8 +14,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from hal.scene import ShoeState, VisibleSide
-from perception.types import KEYPOINT_NAMES
+from domain.perceived import KEYPOINT_NAMES
+from domain.scene import ShoeState, VisibleSide
 
 VISIBILITY_THRESHOLD = 0.5
 """Heat-map peak confidence above which a keypoint counts as visible."""

@@ -23,8 +23,8 @@ from typing import Any
 import torch
 from torch import nn
 
+from domain.perceived import KEYPOINT_NAMES
 from perception.crop import CROP_SIZE
-from perception.types import KEYPOINT_NAMES
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Ground-truth "perception" from a simulator snapshot, for tests and ``--perception oracle`` runs.
 
-It reports what a perfect perception pipeline would: the semantic keypoints of hal.scene (with
+It reports what a perfect perception pipeline would: the semantic keypoints of domain.scene (with
 optional seeded Gaussian noise), the state by the visibility rule of eq. s1, the pose (toe-heel
 midpoint, yaw of eq. 5) and the section size as the shoe lies now. Held shoes are left out; shoes
 in the box go to ``shoes_in_box``.
@@ -12,8 +12,15 @@ import math
 
 import numpy as np
 
-from hal.scene import BoxPlacement, SceneSnapshot, ShoeInScene, ShoeState, VisibleSide, shoe_keypoints_world
-from perception.types import KEYPOINT_NAMES, PerceivedBox, PerceivedShoe, Perception
+from domain.perceived import KEYPOINT_NAMES, PerceivedBox, PerceivedShoe, Perception
+from domain.scene import (
+    BoxPlacement,
+    SceneSnapshot,
+    ShoeInScene,
+    ShoeState,
+    VisibleSide,
+    shoe_keypoints_world,
+)
 
 
 def state_from_visibility(visible: tuple[bool, ...]) -> tuple[ShoeState, VisibleSide | None]:

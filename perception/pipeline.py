@@ -18,16 +18,23 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from hal.messages import D415_COLOR_640x480, CameraIntrinsics, RgbdFrame
-from hal.scene import default_camera_pose
+from domain.perceived import KEYPOINT_NAMES, PerceivedBox, PerceivedShoe, Perception
+from domain.scene import default_camera_pose
+from hal.messages import CameraIntrinsics, D415_COLOR_640x480, RgbdFrame
 from perception.box import box_from_rim_corners
 from perception.crop import CROP_SIZE, apply_matrix, invert_matrix, shoe_crop_matrix, warp
 from perception.deproject import HeightMapper, intersect_plane_z
 from perception.detect import BoxDetection, DepthDetector, Detector, ShoeDetection, decode_heatmaps
-from perception.geometry import HEEL, TOE, VISIBILITY_THRESHOLD, classify_state, grasp_yaw, section_size, \
-    shoe_position
+from perception.geometry import (
+    HEEL,
+    TOE,
+    VISIBILITY_THRESHOLD,
+    classify_state,
+    grasp_yaw,
+    section_size,
+    shoe_position,
+)
 from perception.network import KeypointNet, load_weights
-from perception.types import KEYPOINT_NAMES, Perception, PerceivedBox, PerceivedShoe
 
 SHIPPED_WEIGHTS = Path(__file__).with_name("weights") / "keypointnet.pt"
 

@@ -1,7 +1,7 @@
 """Synthetic labelled scenes: random pairs of shoes on the table (and sometimes one in the box).
 
 A station trains on its own labelled photos; until then the renderer provides images whose labels come
-from the 3D scene. Scenes are drawn from the cell layout (hal.scene.SHOE_AREA, box at
+from the 3D scene. Scenes are drawn from the cell layout (domain.scene.SHOE_AREA, box at
 DEFAULT_BOX_CENTER) with every shoe type, state, visible side and yaw, small tilts (so roll has
 something to estimate), and non-overlapping shoes fully in view.
 """
@@ -16,9 +16,22 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
-from hal.scene import (DEFAULT_BOX_CENTER, DEFAULT_BOX_YAW, SHOE_AREA, BoxPlacement, Handedness, SceneSnapshot,
-                       ShoeInScene, ShoePose, ShoeSize, ShoeState, VisibleSide, rotation_x, rotation_z,
-                       state_roll)
+from domain.scene import (
+    DEFAULT_BOX_CENTER,
+    DEFAULT_BOX_YAW,
+    SHOE_AREA,
+    BoxPlacement,
+    Handedness,
+    SceneSnapshot,
+    ShoeInScene,
+    ShoePose,
+    ShoeSize,
+    ShoeState,
+    VisibleSide,
+    rotation_x,
+    rotation_z,
+    state_roll,
+)
 from hal.sim.render import Renderer, ShoeLabel, rest_on_table
 from perception.dataset import CocoWriter
 from perception.provenance import DataOrigin

@@ -13,9 +13,9 @@ import time
 
 import numpy as np
 
-from hal.scene import ShoeState
+from domain.catalogue import load_box, load_shoe
+from domain.scene import ShoeState
 from hal.sim import section as sec
-from hal.sim.catalogue import load_box, load_shoe
 
 
 def main() -> int:

@@ -22,15 +22,22 @@ from dataclasses import replace
 
 import numpy as np
 
+from cell.station import planner_params
+from domain.catalogue import load_box, load_shoe
+from domain.perceived import PerceivedShoe
+from domain.scene import ShoeState, VisibleSide
 from hal.robot import HOME_Q, default_robot
-from hal.scene import ShoeState, VisibleSide
-from hal.sim.catalogue import load_box, load_shoe
 from hal.sim.world import CellWorld
 from perception.oracle import oracle_perception
-from cell.station import planner_params
-from perception.types import PerceivedShoe
 from skills.contact_place import plan_contact_place
-from skills.params import TOP_TOPPLE, ContactPlaceParams, PickPlaceParams, PushParams, SideRotation, ToppleParams
+from skills.params import (
+    TOP_TOPPLE,
+    ContactPlaceParams,
+    PickPlaceParams,
+    PushParams,
+    SideRotation,
+    ToppleParams,
+)
 from skills.place import first_shoe_x_axis, plan_pick_and_place_first, plan_pick_and_place_second
 from skills.plan import MotionPlan, SkillContext
 from skills.push import plan_push
@@ -148,7 +155,7 @@ def bench_planning(repeats: int, speed: float, shoe_type: str, side_topple: str 
 
 
 def sim_matrix(n: int, side_topple: str | None) -> None:
-    from tests.skills.simcell import SimCell, sim_cell  # the test helper wires world, arm and gripper
+    from cell.bench.skill_cell import SimCell, sim_cell
 
     def attempt(cell: SimCell, planner: Planner, name: str) -> MotionPlan | None:
         try:

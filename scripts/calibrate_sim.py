@@ -24,9 +24,15 @@ from hal.sim import section as sec
 
 def _check_against_skills() -> list[str]:
     """The section's nominal motions must be the ones skills/ commands: same arc, same parameters."""
-    from skills.params import (SIDE_TOPPLE, SLENDER_ASPECT, SLENDER_SIDE_TOPPLE, TOP_TOPPLE,
-                               ContactPlaceParams, PushParams)
-    from skills.toppling import gripper_arc
+    from domain.toppling import gripper_arc
+    from skills.params import (
+        SIDE_TOPPLE,
+        SLENDER_ASPECT,
+        SLENDER_SIDE_TOPPLE,
+        TOP_TOPPLE,
+        ContactPlaceParams,
+        PushParams,
+    )
 
     problems = []
     arc = gripper_arc(np.array([-0.04, 0.09]), 1.1, 0.2)
@@ -34,7 +40,7 @@ def _check_against_skills() -> list[str]:
     same = (np.allclose(arc.center, centre) and np.isclose(arc.phi_start, phi0)
             and np.isclose(arc.phi_end, phi1))
     if not same:
-        problems.append("section.gripper_arc differs from skills.toppling.gripper_arc")
+        problems.append("section.gripper_arc differs from domain.toppling.gripper_arc")
     if not np.isclose(sec.SLENDER_ASPECT, SLENDER_ASPECT):
         problems.append("section SLENDER_ASPECT differs from skills' SLENDER_ASPECT")
     for ours, theirs in ((sec.SIDE_ROTATION, SIDE_TOPPLE), (sec.SLENDER_SIDE_ROTATION, SLENDER_SIDE_TOPPLE),

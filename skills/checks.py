@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from domain.perceived import PerceivedBox
 from hal.robot import RobotDescription
-from perception.types import PerceivedBox
 from skills.kinematics import flange_frames
 from skills.plan import ArmMotion, GripperAction, MotionPlan
 from skills.trajectory import SAMPLE_PERIOD

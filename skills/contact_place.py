@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from hal.scene import ShoeState
-from perception.types import PerceivedShoe
+from domain.perceived import PerceivedShoe
+from domain.scene import ShoeState
 from skills.geometry import box_rim_z, rotate_z, validate_box, validate_shoe, yaw_between
 from skills.params import ContactPlaceParams
 from skills.pick import add_pick

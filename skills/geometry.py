@@ -7,8 +7,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from hal.scene import VisibleSide
-from perception.types import PerceivedBox, PerceivedShoe
+from domain.perceived import PerceivedBox, PerceivedShoe
+from domain.scene import VisibleSide
 from skills.results import precondition
 
 UP = np.array([0.0, 0.0, 1.0])

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from perception.types import PerceivedShoe
+from domain.perceived import PerceivedShoe
 from skills.geometry import eq5_grasp_angle, validate_shoe
 from skills.kinematics import tool_down_pose, tool_yaw, wrap_angle
 from skills.params import PickPlaceParams

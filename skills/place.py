@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from hal.scene import ShoeState
-from perception.types import PerceivedBox, PerceivedShoe
+from domain.perceived import PerceivedBox, PerceivedShoe
+from domain.scene import ShoeState
 from skills.geometry import (
     box_floor_z,
     box_rim_z,

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from domain.perceived import Perception
+from domain.scene import ShoeState, VisibleSide
 from hal.messages import JointTrajectory
 from hal.robot import RobotDescription
-from hal.scene import ShoeState, VisibleSide
-from perception.types import Perception
 from skills.cartesian import PathError, linear_segment, pose_path_segment
 from skills.ik import IkSolver, UnreachableError
 from skills.kinematics import wrap_angle

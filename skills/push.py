@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from hal.scene import ShoeState, VisibleSide
-from perception.types import PerceivedShoe
+from domain.perceived import PerceivedShoe
+from domain.scene import ShoeState, VisibleSide
 from skills.cartesian import CONTACT_TCP_SPEED
 from skills.geometry import face_direction, validate_shoe
 from skills.kinematics import tool_down_pose, tool_yaw, wrap_angle

@@ -3,7 +3,7 @@
 The fingertip is put on the contact point with the gripper tilted by beta, then the gripper turns
 by alpha about its base (the flange) while the fingertip follows the chord of the shoe's own
 rotation by the toppling angle theta; the centre of mass passes over the toppling edge and gravity
-finishes the topple. The section-plane arc comes from :func:`skills.toppling.gripper_arc`.
+finishes the topple. The section-plane arc comes from :func:`domain.toppling.gripper_arc`.
 """
 
 from __future__ import annotations
@@ -13,8 +13,16 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from hal.scene import ShoeState, VisibleSide
-from perception.types import PerceivedShoe
+from domain.perceived import PerceivedShoe
+from domain.scene import ShoeState, VisibleSide
+from domain.toppling import (
+    GripperArc,
+    ToppleAngles,
+    ToppleGeometryError,
+    gripper_arc,
+    side_angles,
+    top_angles,
+)
 from skills.cartesian import CONTACT_TCP_SPEED
 from skills.geometry import UP, face_direction, horizontal_unit, side_state_z, validate_shoe
 from skills.kinematics import tool_yaw, wrap_angle
@@ -29,14 +37,6 @@ from skills.params import (
 )
 from skills.plan import MotionPlan, PlanBuilder, SkillContext
 from skills.results import planning, precondition
-from skills.toppling import (
-    GripperArc,
-    ToppleAngles,
-    ToppleGeometryError,
-    gripper_arc,
-    side_angles,
-    top_angles,
-)
 
 
 def _tool_pose(

@@ -1,13 +1,13 @@
 """The paper's figures the benchmark compares against, in the shapes its report reads.
 
-Read from the package's one copy of the paper's tables (:mod:`hal.sim.paper`).
+Read from the package's one copy of the paper's tables (:mod:`domain.paper`).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from hal.sim.paper import table
+from domain.paper import table
 
 _PACKING = table("packing_success_of_10")
 _COUNTS = table("toppling_counts_to_placeable")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from hal.scene import COMBINATIONS
+from domain.scene import COMBINATIONS
 
 PAPER_SHOES = ("sports", "high_heel", "leather", "sandal")
 OPEN_LOOP_OVERRIDES = {"max_retries_per_step": 0, "max_retries_per_pair": 0}
@@ -17,7 +17,7 @@ OPEN_LOOP_OVERRIDES = {"max_retries_per_step": 0, "max_retries_per_pair": 0}
 
 def combos_for(shoe: str) -> list[str]:
     """Combinations the shoe type can start in (no bottom state for high heels and leather)."""
-    from hal.sim.catalogue.loader import load_shoe
+    from domain.catalogue.loader import load_shoe
 
     model = load_shoe(shoe)
     return [c for c in COMBINATIONS if all(model.has_state(s.split("-")[0]) for s in c.split("+"))]

@@ -30,8 +30,8 @@ from typing import Any
 
 from cell.pairs import PAIR_TIMEOUT_S, STAGES, PairHooks, pack_pair, pick_combo, simulated_shoe
 from cell.production_log import ProductionLogError
+from domain.scene import COMBINATIONS
 from hal.interfaces import DeviceError
-from hal.scene import COMBINATIONS
 from trees.loader import TreeFileError, TreeSpec, load_tree
 
 __all__ = ["PAIR_TIMEOUT_S", "STAGES", "PairHooks", "add_parser", "pack_pair", "pick_combo", "run"]
@@ -299,7 +299,7 @@ def _attach_recorder(station: Any, recorder: Any) -> None:
 
 
 def _default_pose() -> Any:
-    from hal.scene import default_camera_pose
+    from domain.scene import default_camera_pose
 
     return default_camera_pose()
 

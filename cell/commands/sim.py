@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hal.scene import ShoeState
+from domain.catalogue import CatalogueError, ShoeModel, load_box, load_shoe
+from domain.scene import ShoeState
 from hal.sim import section as sec
-from hal.sim.catalogue import CatalogueError, ShoeModel, load_box, load_shoe
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

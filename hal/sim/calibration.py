@@ -1,6 +1,6 @@
 """Calibration of the section simulator against the paper's reorientation experiments.
 
-The paper (Dong et al., its tables shipped in hal/sim/paper_tables.json) measured, on hardware,
+The paper (Dong et al., its tables shipped in domain/paper_tables.json) measured, on hardware,
 how often each toppling primitive reached its target state (10 trials per shoe type and transition)
 and how often a contact release over the box edge tipped a top-state shoe onto its side with Z away
 from the wall, per release offset, as first and as second shoe. This module re-runs those
@@ -11,7 +11,7 @@ compares. It is the library behind ``scripts/calibrate_sim.py`` and ``cell bench
 Every cell draws from its own generator, seeded by ``(seed, crc32(cell key))``: a cell's rate
 depends only on the seed and its own physics, not on which other cells ran before it.
 
-The paper's figures come from :mod:`hal.sim.paper` (the one shipped copy of its tables).
+The paper's figures come from :mod:`domain.paper` (the one shipped copy of its tables).
 """
 
 from __future__ import annotations
@@ -21,10 +21,10 @@ from typing import TypedDict
 
 import numpy as np
 
-from hal.scene import ShoeState
-from hal.sim import paper
+from domain import paper
+from domain.catalogue import load_box, load_shoe
+from domain.scene import ShoeState
 from hal.sim import section as sec
-from hal.sim.catalogue import load_box, load_shoe
 
 TOPPLES: dict[str, tuple[ShoeState, ShoeState]] = {
     "bottom2side": (ShoeState.BOTTOM, ShoeState.SIDE),

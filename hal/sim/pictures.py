@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
-from hal.sim.catalogue import ShoeModel  # noqa: E402
+from domain.catalogue import ShoeModel  # noqa: E402
 from hal.sim.section import FINGER_LENGTH, NEST_SCALE, SectionPose, SectionResult, TraceFrame  # noqa: E402
 
 SOLE_COLOUR, UPPER_COLOUR, FIRST_COLOUR = "#5b4636", "#d9a066", "#8fb3d9"

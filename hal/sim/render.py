@@ -15,7 +15,7 @@ composited through a z-buffer with back-face culling. That is enough for the cue
 
 Depth is the optical-frame z in mm (what a D415 reports), with relative and absolute noise, dropped
 pixels at depth edges and random holes (0 = no reading). Labels (pixel keypoints, visibility)
-come from :func:`hal.scene.shoe_keypoints_world`, never from the drawing.
+come from :func:`domain.scene.shoe_keypoints_world`, never from the drawing.
 
 A shoe whose pose lies partly below the table (e.g. ``ShoePose.on_table`` with the origin on the
 table in the side state) is rendered resting on the table: it is lifted until its lowest corner
@@ -31,9 +31,16 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from hal.messages import D415_COLOR_640x480, CameraIntrinsics
-from hal.scene import (SceneSnapshot, ShoeInScene, ShoePose, ShoeState, VisibleSide, default_camera_pose,
-                       shoe_keypoints_world)
+from domain.scene import (
+    SceneSnapshot,
+    ShoeInScene,
+    ShoePose,
+    ShoeState,
+    VisibleSide,
+    default_camera_pose,
+    shoe_keypoints_world,
+)
+from hal.messages import CameraIntrinsics, D415_COLOR_640x480
 
 Color = tuple[float, float, float]
 

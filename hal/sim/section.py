@@ -4,7 +4,7 @@ The section plane is perpendicular to the shoe's heel-toe axis X: ``y`` horizont
 table at ``z = 0``. A shoe is one rigid body whose shapes are its catalogue section (sole + upper
 polygons in shoe (y, z) coordinates, mass given to the *shapes* so the centre of gravity is where
 the polygons put it). Its pose is :class:`SectionPose` (origin of the shoe frame and the roll about
-X: roll 0 = top, +pi/2 turns shoe +Y up, as hal.scene.state_roll).
+X: roll 0 = top, +pi/2 turns shoe +Y up, as domain.scene.state_roll).
 
 A commanded TCP path drives the soft gripper's closed fingers: a capsule ``FINGER_LENGTH`` long up
 the tool axis from the TCP. The capsule is a light dynamic body pulled along the path by
@@ -26,8 +26,8 @@ import numpy as np
 import pymunk
 from numpy.typing import NDArray
 
-from hal.scene import Handedness, ShoeState, VisibleSide, keypoints_in_shoe_frame
-from hal.sim.catalogue import BoxModel, ShoeModel
+from domain.catalogue import BoxModel, ShoeModel
+from domain.scene import Handedness, ShoeState, VisibleSide, keypoints_in_shoe_frame
 
 GRAVITY = 9.81
 DT = 1.0 / 300.0
@@ -89,7 +89,7 @@ class SectionPose:
 
 
 def classify_roll(roll: float) -> tuple[ShoeState, bool | None]:
-    """Rest state for a roll angle and, in the side state, whether shoe +Y looks up (hal.scene rule)."""
+    """Rest state for a roll angle and, in the side state, whether shoe +Y looks up (domain.scene rule)."""
     z_up = math.cos(roll)
     if z_up > math.cos(math.radians(45)):
         return ShoeState.TOP, None
@@ -605,7 +605,7 @@ def nominal_push_path(shoe: ShoeModel, pose: SectionPose, direction: int, motion
 
 
 def gripper_arc(contact: NDArray[np.float64], theta: float, length: float) -> tuple[NDArray[np.float64], float, float]:
-    """skills.toppling.gripper_arc in (u, v) (u along the toppling direction, origin at the edge):
+    """domain.toppling.gripper_arc in (u, v) (u along the toppling direction, origin at the edge):
     (flange centre, phi_start, phi_end) of a fingertip that starts on ``contact`` and ends on it turned
     clockwise by theta about the edge; the centre lies above the chord (the arcs share their chord)."""
     p0 = np.asarray(contact, dtype=float)
@@ -756,7 +756,7 @@ def trisection_y(box: BoxSection, near_b: bool) -> float:
 
 def first_shoe_pose(shoe: ShoeModel, box: BoxSection) -> SectionPose:
     """skills.place.plan_pick_and_place_first: side state, Z = -Y_box, its perceived position (the
-    toe-heel midpoint, hal.scene keypoints) over the trisection point near P_B; lowered to the floor."""
+    toe-heel midpoint, domain.scene keypoints) over the trisection point near P_B; lowered to the floor."""
     pose = resting_pose(shoe, ShoeState.SIDE, plus_y_up=True)
     mid = keypoints_in_shoe_frame(shoe.size, Handedness.RIGHT)[:2].mean(axis=0)  # toe, heel
     at = float(pose.transform(np.array([[mid[1], mid[2]]]))[0, 0])

@@ -28,12 +28,27 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from domain.catalogue import BoxModel, ShoeModel
+from domain.scene import (
+    COMBINATIONS,
+    DEFAULT_BOX_CENTER,
+    DEFAULT_BOX_YAW,
+    DEFAULT_TABLE_Z,
+    SHOE_AREA,
+    BoxPlacement,
+    Handedness,
+    SceneSnapshot,
+    ShoeInScene,
+    ShoePose,
+    ShoeState,
+    VisibleSide,
+    classify_rotation,
+    rotation_x,
+    rotation_z,
+    state_roll,
+)
 from hal.robot import RobotDescription, default_robot
-from hal.scene import (COMBINATIONS, DEFAULT_BOX_CENTER, DEFAULT_BOX_YAW, DEFAULT_TABLE_Z, SHOE_AREA,
-                       BoxPlacement, Handedness, SceneSnapshot, ShoeInScene, ShoePose, ShoeState, VisibleSide,
-                       classify_rotation, rotation_x, rotation_z, state_roll)
 from hal.sim import section as sec
-from hal.sim.catalogue import BoxModel, ShoeModel
 
 Renderer = Callable[[SceneSnapshot], tuple[NDArray[np.uint8], NDArray[np.uint16]]]
 
@@ -82,7 +97,7 @@ class CellWorld:
     # ------------------------------------------------------------------------------ set-up
 
     def reset(self, combo: str, seed: int | None = None) -> None:
-        """Put a left and a right shoe on the table in combination ``combo`` (hal.scene.COMBINATIONS)."""
+        """Put a left and a right shoe on the table in combination ``combo`` (domain.scene.COMBINATIONS)."""
         if combo not in COMBINATIONS:
             raise ValueError(f"unknown combination {combo!r}; known: {', '.join(COMBINATIONS)}")
         if seed is not None:
@@ -474,7 +489,7 @@ def _combo_states(combo: str, rng: np.random.Generator) -> list[tuple[ShoeState,
 
 def _overlap(a: NDArray[np.float64], b: NDArray[np.float64], margin: float) -> bool:
     """Do two convex footprints (point sets) come closer than ``margin``? (separating axis test)."""
-    from hal.sim.catalogue.loader import _convex_hull
+    from domain.catalogue.loader import _convex_hull
 
     ha, hb = _convex_hull(a), _convex_hull(b)
     for hull in (ha, hb):

@@ -14,9 +14,10 @@ from typing import Any
 import numpy as np
 import py_trees
 
-from behaviours import decisions, world_model as wm
-from hal.scene import ShoeState, VisibleSide
-from perception.types import PerceivedBox, PerceivedShoe, Perception
+from behaviours import decisions
+from behaviours import world_model as wm
+from domain.perceived import PerceivedBox, PerceivedShoe, Perception
+from domain.scene import ShoeState, VisibleSide
 from skills.results import SkillPlanningError, SkillResult, SkillStatus
 
 BOX_CENTER = np.array([0.55, 0.27, 0.0])

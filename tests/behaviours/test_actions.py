@@ -8,11 +8,12 @@ import time
 import py_trees
 import pytest
 
-from behaviours import decisions, world_model as wm
+from behaviours import decisions
+from behaviours import world_model as wm
 from behaviours.actions import Assess, SkillAction
 from behaviours.perceive import Perceive
-from hal.scene import ShoeState, VisibleSide
-from perception.types import Perception
+from domain.perceived import Perception
+from domain.scene import ShoeState, VisibleSide
 from skills.results import SkillResult, SkillStatus
 from tests.behaviours.fakes import FakeSkills, FakeWorld, StaticSource, install, perceived
 

@@ -8,7 +8,7 @@ from dataclasses import replace
 import pytest
 
 from behaviours import decisions as d
-from hal.scene import COMBINATIONS, ShoeState, VisibleSide
+from domain.scene import COMBINATIONS, ShoeState, VisibleSide
 from tests.behaviours.fakes import COMBO_STATES, PAPER_TOPPLES_CONTACT, PAPER_TOPPLES_NO_CONTACT, params
 
 I, O = VisibleSide.INSIDE, VisibleSide.OUTSIDE

@@ -3,7 +3,7 @@
 import pytest
 
 from cell.bench import paper
-from hal.scene import COMBINATIONS
+from domain.scene import COMBINATIONS
 
 
 def test_the_packing_table_has_every_combination_and_the_papers_figures() -> None:
@@ -31,7 +31,7 @@ def test_na_cells_are_none() -> None:
 
 
 def test_an_unknown_table_is_named() -> None:
-    from hal.sim.paper import table
+    from domain.paper import table
 
     with pytest.raises(KeyError, match="no table 'nope'.*packing_success_of_10"):
         table("nope")

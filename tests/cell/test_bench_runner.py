@@ -82,7 +82,7 @@ def test_a_worker_that_hangs_ends_the_run_after_the_wait(tmp_path: Path) -> None
 def test_the_catalogue_and_tree_errors_survive_pickling() -> None:
     import pickle
 
-    from hal.sim.catalogue.loader import CatalogueError
+    from domain.catalogue.loader import CatalogueError
     from skills.results import SkillPlanningError, SkillStatus
     from trees.loader import TreeFileError
 

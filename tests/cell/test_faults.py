@@ -12,7 +12,14 @@ from typing import Any
 import pytest
 
 from cell.cli import main
-from cell.faults import LINK_DROP_S, CameraCheckedOracle, FaultInjector, FaultRequest, parse_fault, parse_faults
+from cell.faults import (
+    LINK_DROP_S,
+    CameraCheckedOracle,
+    FaultInjector,
+    FaultRequest,
+    parse_fault,
+    parse_faults,
+)
 from cell.packml import CellStateMachine, State
 from cell.runtime import CellRuntime
 from cell.station import DirectStation, ZenohStation

@@ -14,8 +14,8 @@ import pytest
 from behaviours import decisions
 from behaviours.world_model import PackParams
 from cell.station import DirectStation, planner_params
-from hal.scene import ShoeState, VisibleSide
-from perception.types import Perception
+from domain.perceived import Perception
+from domain.scene import ShoeState, VisibleSide
 from skills.params import SideRotation
 from skills.plan import GripperAction, MotionPlan
 from trees.loader import TreeFileError, load_tree

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from hal.scene import BoxPlacement
+from domain.scene import BoxPlacement
 from perception.box import box_corners, box_from_rim_corners
 
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 
+from domain.scene import default_camera_pose, rotation_x
 from hal.messages import D415_COLOR_640x480
-from hal.scene import default_camera_pose, rotation_x
 from perception.deproject import HeightMapper, deproject, intersect_plane_z, project
 
 
@@ -26,7 +26,7 @@ def test_round_trip_for_both_cameras() -> None:
 
 
 def test_default_camera_axes() -> None:
-    # image x to the right = world +y, image y down = world +x (hal.scene.default_camera_pose)
+    # image x to the right = world +y, image y down = world +x (domain.scene.default_camera_pose)
     cam = default_camera_pose()
     k = D415_COLOR_640x480
     centre = deproject(np.array([[k.cx, k.cy]]), np.array([1.0]), k, cam)[0]

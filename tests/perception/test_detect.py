@@ -3,9 +3,18 @@
 import numpy as np
 import pytest
 
+from domain.scene import (
+    DEFAULT_BOX_CENTER,
+    BoxPlacement,
+    Handedness,
+    SceneSnapshot,
+    ShoeInScene,
+    ShoePose,
+    ShoeState,
+    VisibleSide,
+    default_camera_pose,
+)
 from hal.messages import D415_COLOR_640x480, RgbdFrame
-from hal.scene import (DEFAULT_BOX_CENTER, BoxPlacement, Handedness, SceneSnapshot, ShoeInScene, ShoePose,
-                       ShoeState, VisibleSide, default_camera_pose)
 from hal.sim.render import Renderer
 from perception.deproject import HeightMapper
 from perception.detect import DepthDetector, Detections, masks_for_labels

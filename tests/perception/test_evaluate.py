@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from hal.scene import ShoeState, VisibleSide
+from domain.scene import ShoeState, VisibleSide
 from perception.evaluate import best_threshold
 
 

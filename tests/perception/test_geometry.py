@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hal.scene import ShoeState, VisibleSide
+from domain.scene import ShoeState, VisibleSide
 from perception.geometry import classify_state, grasp_yaw, section_size, shoe_position, top_roll
 
 # order: toe, heel, topline, outside, inside

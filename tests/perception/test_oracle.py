@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hal.scene import (
+from domain.scene import (
     DEFAULT_BOX_CENTER,
     BoxPlacement,
     Handedness,

@@ -6,9 +6,17 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from domain.scene import (
+    DEFAULT_BOX_CENTER,
+    BoxPlacement,
+    Handedness,
+    SceneSnapshot,
+    ShoeInScene,
+    ShoePose,
+    ShoeState,
+    VisibleSide,
+)
 from hal.messages import D415_COLOR_640x480, RgbdFrame
-from hal.scene import (DEFAULT_BOX_CENTER, BoxPlacement, Handedness, SceneSnapshot, ShoeInScene, ShoePose,
-                       ShoeState, VisibleSide)
 from hal.sim.render import Renderer
 from perception.evaluate import evaluate_synthetic
 from perception.pipeline import RIM_CLEARANCE_M, SHIPPED_WEIGHTS, Perceiver, shoes_above_rim

@@ -4,10 +4,10 @@ from pathlib import Path
 
 import pytest
 
+from perception.network import load_weights
+from perception.pipeline import SHIPPED_WEIGHTS
 from perception.provenance import DataOrigin, check_unseen, dataset_origin, seen_origins
 from perception.synth import write_dataset
-from perception.pipeline import SHIPPED_WEIGHTS
-from perception.network import load_weights
 
 
 def test_origins_overlap_only_with_the_same_generator_and_a_seed_in_common() -> None:

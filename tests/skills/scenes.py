@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hal.robot import HOME_Q, default_robot
-from hal.scene import (
+from domain.perceived import PerceivedShoe
+from domain.scene import (
     DEFAULT_BOX_CENTER,
     BoxPlacement,
     Handedness,
@@ -16,8 +16,8 @@ from hal.scene import (
     ShoeState,
     VisibleSide,
 )
+from hal.robot import HOME_Q, default_robot
 from perception.oracle import oracle_perception
-from perception.types import PerceivedShoe
 from skills.plan import SkillContext
 
 SIZE = ShoeSize(0.281, 0.10, 0.11)

@@ -6,8 +6,8 @@ from dataclasses import replace
 
 import numpy as np
 
+from domain.scene import ShoeState, VisibleSide
 from hal.robot import HOME_Q, default_robot
-from hal.scene import ShoeState, VisibleSide
 from perception.oracle import perceive_box
 from skills.cartesian import linear_segment
 from skills.checks import check_plan

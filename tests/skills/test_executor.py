@@ -8,10 +8,10 @@ import time
 
 import numpy as np
 
+from domain.scene import ShoeState, VisibleSide
 from hal.interfaces import Arm
 from hal.messages import JointState, JointTrajectory
 from hal.robot import HOME_Q, default_robot
-from hal.scene import ShoeState, VisibleSide
 from hal.sim.clock import SimClock
 from hal.sim.devices import SimArm, SimGripper
 from hal.sim.hooks import EmptyWorld

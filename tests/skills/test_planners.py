@@ -8,8 +8,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from domain.scene import BoxPlacement, Handedness, ShoeState, VisibleSide
 from hal.robot import default_robot
-from hal.scene import BoxPlacement, Handedness, ShoeState, VisibleSide
 from skills.checks import check_plan
 from skills.contact_place import plan_contact_place
 from skills.geometry import eq5_grasp_angle

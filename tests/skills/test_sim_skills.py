@@ -16,15 +16,15 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from hal.scene import ShoeState, VisibleSide
-from perception.types import PerceivedShoe
+from cell.bench.skill_cell import sim_cell
+from domain.perceived import PerceivedShoe
+from domain.scene import ShoeState, VisibleSide
 from skills.contact_place import plan_contact_place
 from skills.place import first_shoe_x_axis, plan_pick_and_place_first, plan_pick_and_place_second
 from skills.plan import MotionPlan, SkillContext
 from skills.push import plan_push
 from skills.results import SkillPlanningError, SkillStatus
 from skills.topple import plan_topple_side, plan_topple_top
-from tests.skills.simcell import sim_cell
 
 SEEDS = range(6)
 SIDES = (VisibleSide.INSIDE, VisibleSide.OUTSIDE)

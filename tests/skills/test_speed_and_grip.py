@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from cell.bench.skill_cell import sim_cell
+from domain.scene import ShoeState, VisibleSide
 from hal.messages import GripperCommand
-from hal.scene import ShoeState, VisibleSide
 from skills.contact_place import plan_contact_place
 from skills.params import ContactPlaceParams, PickPlaceParams, PushParams, ToppleParams
 from skills.place import first_shoe_x_axis, plan_pick_and_place_first, plan_pick_and_place_second
@@ -17,7 +18,6 @@ from skills.plan import GripperAction, MotionPlan
 from skills.push import plan_push
 from skills.topple import plan_topple_side, plan_topple_top
 from tests.skills.scenes import context, shoe_in_scene
-from tests.skills.simcell import sim_cell
 
 FX = np.array([1.0, 0.0, 0.0])
 

@@ -9,10 +9,19 @@ import py_trees
 import pytest
 
 from behaviours import decisions
-from hal.scene import ShoeState, VisibleSide
-from tests.behaviours.fakes import (PAPER_TOPPLES_CONTACT, PAPER_TOPPLES_NO_CONTACT, FakeSkills, FakeWorld, Shoe,
-                                    StaticSource, install, perceived, tick_until_done)
-from perception.types import Perception
+from domain.perceived import Perception
+from domain.scene import ShoeState, VisibleSide
+from tests.behaviours.fakes import (
+    PAPER_TOPPLES_CONTACT,
+    PAPER_TOPPLES_NO_CONTACT,
+    FakeSkills,
+    FakeWorld,
+    Shoe,
+    StaticSource,
+    install,
+    perceived,
+    tick_until_done,
+)
 from trees.builder import build_tree
 from trees.loader import available_trees, load_tree
 

@@ -52,8 +52,8 @@ def test_table_rows_and_gap() -> None:
 def test_the_slender_rotation_skills_command_tips_a_high_heel_where_the_papers_falls_back() -> None:
     """The same physics, two commanded motions: the paper's primitive from the side mostly lets the
     high heel fall back (paper 1/10); the slender rotation (onto the flat face, deeper, further) tips it."""
+    from domain.catalogue import load_shoe
     from hal.sim import section as sec
-    from hal.sim.catalogue import load_shoe
 
     assert sec.commanded_side_rotation(load_shoe("high_heel")) == sec.SLENDER_SIDE_ROTATION
     for other in ("sports", "leather", "sandal"):
@@ -78,7 +78,7 @@ def test_paper_findings_hold_in_the_simulator() -> None:
 
 
 def test_a_shoe_file_path_is_compared_with_the_paper_by_its_type_name() -> None:
-    from hal.sim.catalogue import load_shoe
+    from domain.catalogue import load_shoe
 
     by_name = cal.calibration_table(1, seed=3, shoes=("sandal",))
     by_path = cal.calibration_table(1, seed=3, shoes=(load_shoe("sandal").file,))

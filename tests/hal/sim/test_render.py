@@ -4,8 +4,18 @@ import dataclasses
 
 import numpy as np
 
-from hal.scene import (DEFAULT_BOX_CENTER, BoxPlacement, Handedness, SceneSnapshot, ShoeInScene, ShoePose, ShoeSize,
-                       ShoeState, VisibleSide, shoe_keypoints_world)
+from domain.scene import (
+    DEFAULT_BOX_CENTER,
+    BoxPlacement,
+    Handedness,
+    SceneSnapshot,
+    ShoeInScene,
+    ShoePose,
+    ShoeSize,
+    ShoeState,
+    VisibleSide,
+    shoe_keypoints_world,
+)
 from hal.sim.render import Renderer
 
 SIZE = ShoeSize(0.281, 0.105, 0.125)

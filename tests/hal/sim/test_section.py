@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from hal.scene import ShoeState
+from domain.catalogue import load_box, load_shoe
+from domain.scene import ShoeState
 from hal.sim import section as sec
-from hal.sim.catalogue import load_box, load_shoe
 
 NAMES = ("sports", "high_heel", "leather", "sandal")
 

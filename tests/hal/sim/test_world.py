@@ -4,9 +4,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from domain.catalogue import load_box, load_shoe
+from domain.scene import COMBINATIONS, Handedness, ShoePose, ShoeState, VisibleSide
 from hal.robot import HOME_Q, RobotDescription
-from hal.scene import COMBINATIONS, Handedness, ShoePose, ShoeState, VisibleSide
-from hal.sim.catalogue import load_box, load_shoe
 from hal.sim.world import CellWorld
 
 ROBOT = RobotDescription()

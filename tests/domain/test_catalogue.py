@@ -4,7 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from hal.sim.catalogue import CatalogueError, box_names, load_box, load_shoe, shoe_names
+from domain.catalogue import CatalogueError, box_names, load_box, load_shoe, shoe_names
+from domain.catalogue.loader import CATALOGUE_DIR
 
 PAPER = {"sports": (0.281, 0.245, (0.300, 0.220, 0.110)), "high_heel": (0.255, 0.255, (0.300, 0.180, 0.090)),
          "leather": (0.290, 0.398, (0.330, 0.205, 0.115)), "sandal": (0.2665, 0.235, (0.315, 0.190, 0.110))}
@@ -24,7 +25,7 @@ def test_names_list_the_files() -> None:
     assert set(PAPER) <= set(shoe_names()) and set(PAPER) <= set(box_names())
 
 
-GOOD = Path(__file__).resolve().parents[3] / "hal" / "sim" / "catalogue" / "shoes" / "sports.yaml"
+GOOD = CATALOGUE_DIR / "shoes" / "sports.yaml"
 
 
 @pytest.mark.parametrize(("old", "new", "key", "problem"), [

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from hal.scene import ShoeSize, ShoeState
+from domain.scene import ShoeSize, ShoeState
 
 CATALOGUE_DIR = Path(__file__).resolve().parent
 STATES = tuple(str(s) for s in ShoeState)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from skills.toppling import (
+from domain.toppling import (
     ToppleGeometryError,
     eq9_alpha1,
     eq10_beta1,

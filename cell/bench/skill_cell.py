@@ -1,4 +1,8 @@
-"""The simulated cell of the skill integration tests: CellWorld + SimArm + SimGripper + oracle perception."""
+"""A simulated cell for one skill at a time: CellWorld + SimArm + SimGripper + oracle perception.
+
+The skill benchmark (scripts/bench_skills.py) and the skill integration tests run planners on it:
+the real planners and executor against the simulated devices, with no tree and no zenoh.
+"""
 
 from __future__ import annotations
 
@@ -8,14 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from domain.catalogue import load_box, load_shoe
+from domain.perceived import PerceivedShoe
+from domain.scene import ShoeInScene
 from hal.robot import default_robot
-from hal.scene import ShoeInScene
-from hal.sim.catalogue import load_box, load_shoe
 from hal.sim.clock import SimClock
 from hal.sim.devices import SimArm, SimGripper
 from hal.sim.world import CellWorld
 from perception.oracle import oracle_perception
-from perception.types import PerceivedShoe
 from skills.executor import execute_plan
 from skills.plan import MotionPlan, SkillContext
 from skills.results import SkillResult

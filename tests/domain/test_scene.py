@@ -3,8 +3,17 @@
 import numpy as np
 import pytest
 
-from hal.scene import (BoxPlacement, Handedness, ShoeInScene, ShoePose, ShoeSize, ShoeState, VisibleSide,
-                       classify_rotation, shoe_keypoints_world)
+from domain.scene import (
+    BoxPlacement,
+    Handedness,
+    ShoeInScene,
+    ShoePose,
+    ShoeSize,
+    ShoeState,
+    VisibleSide,
+    classify_rotation,
+    shoe_keypoints_world,
+)
 
 SIZE = ShoeSize(0.28, 0.10, 0.11)
 CASES = [(ShoeState.TOP, None), (ShoeState.BOTTOM, None), (ShoeState.SIDE, VisibleSide.INSIDE),

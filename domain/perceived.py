@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hal.scene import ShoeState, VisibleSide
+from domain.scene import ShoeState, VisibleSide
 
 KEYPOINT_NAMES: tuple[str, ...] = ("toe", "heel", "topline", "outside", "inside")
 """Heat-map channel order of KeypointNet and of every keypoint array in this package."""

@@ -1,7 +1,0 @@
-"""Shoe and box types as data: one validated YAML file per type (see docs/simulator.md for every key)."""
-
-from hal.sim.catalogue.loader import (BoxModel, CatalogueError, MaterialSpread, ShoeModel, box_names, load_box,
-                                      load_shoe, shoe_names)
-
-__all__ = ["BoxModel", "CatalogueError", "MaterialSpread", "ShoeModel", "box_names", "load_box", "load_shoe",
-           "shoe_names"]
