@@ -12,7 +12,7 @@ skill it applies to (slip: a transfer, topple_overshoot: a topple, contact_wrong
 Each requested fault fires at most once per pair, in every pair of the run.
 
 :class:`FaultInjector` is the controller's side: it wraps the station's skills to see each skill
-start and decides what fires when; the acting out is done by a :class:`cell.fault_actuator.FaultActuator`
+start and decides what fires when; the acting out is done by a :class:`hal.sim.faults.FaultActuator`
 where the simulator runs (this process for the in-process and embedded stations, ``cell devices
 --sim`` reached over ``sim/fault`` for a station of a ``station.toml``). ``injector.motions`` (local
 simulator only) records every arm execute request, so tests can assert that no motion followed a stop.
@@ -30,9 +30,9 @@ from typing import Any
 import numpy as np
 
 from behaviours import decisions
-from cell.fault_actuator import LINK_DROP_S, FaultActuator, MotionLog, RemoteFaults
 from domain.perceived import Perception
 from hal.interfaces import DeviceError
+from hal.sim.faults import LINK_DROP_S, FaultActuator, MotionLog, RemoteFaults
 
 __all__ = ["CATALOGUE", "LINK_DROP_S", "CameraCheckedOracle", "FaultInjector", "FaultRequest", "MotionLog",
            "parse_fault", "parse_faults"]

@@ -2,8 +2,8 @@
 
 - :class:`ZenohStation` is the product path. Its arm, gripper and camera are the zenoh clients of
   ``hal.transport`` and, on a simulated station, the world is reset and read through the sim control
-  keys (:mod:`cell.sim_control`). ``ZenohStation.embedded(...)`` is ``cell run``'s default: a
-  :class:`cell.sim_control.SimulatedCell` served on a loopback zenoh peer in this process, reached
+  keys (:mod:`hal.sim.control`). ``ZenohStation.embedded(...)`` is ``cell run``'s default: a
+  :class:`hal.sim.control.SimulatedCell` served on a loopback zenoh peer in this process, reached
   through exactly the clients a remote station gets. ``ZenohStation.connect(config)`` reaches the
   station of a ``station.toml`` (``cell devices --sim`` in another process, or real devices).
 - :class:`DirectStation` is the in-process shortcut for tests and benchmarks only: the simulated
@@ -28,13 +28,13 @@ from behaviours.guards import DeviceHealth
 from behaviours.perceive import CameraPerception, PerceptionSource
 from behaviours.world_model import PackParams
 from cell.config import StationConfig
-from cell.fault_actuator import DeviceServing
-from cell.sim_control import SimulatedCell, SimWorldClient, possible_combos
 from domain.catalogue.loader import load_box, load_shoe
 from domain.perceived import Perception
 from domain.scene import SceneSnapshot
 from hal.robot import HOME_Q, RobotDescription, default_robot
+from hal.sim.control import SimulatedCell, SimWorldClient, possible_combos
 from hal.sim.devices import DEFAULT_WATCHDOG_S
+from hal.sim.faults import DeviceServing
 from hal.sim.station import SimStation
 from hal.sim.world import CellWorld
 from hal.transport.clients import ZenohArm, ZenohCamera, ZenohGripper

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
-from cell.control import CellControlError, read_state, send_command
+from cell.runtime.control import CellControlError, read_state, send_command
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
 

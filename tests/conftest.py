@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from cell.production_log import LOG_PATH_ENV
+from cell.runtime.production_log import LOG_PATH_ENV
 
 
 @pytest.fixture(autouse=True, scope="session")

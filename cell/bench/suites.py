@@ -46,7 +46,7 @@ def counts_specs(seed: int, shoe: str = "sports", trials: int = 3) -> list[dict[
 def pack_trial(spec: dict[str, Any]) -> dict[str, Any]:
     """One pair on a fresh in-process station (same world, physics, skills and tree as `cell run`), as
     `cell run --json` reports it."""
-    from cell.pairs import pack_pair
+    from cell.runtime.pairs import pack_pair
     from cell.station import DirectStation
     from trees.loader import load_tree
 

@@ -39,7 +39,7 @@ class _Timer:
 
 def time_pairs(shoe: str, combos: tuple[str, ...], seed: int, perception: str) -> dict[str, Any]:
     """Pack one pair per combination and return per-stage timings and the overhead share."""
-    from cell.pairs import PairHooks, pack_pair
+    from cell.runtime.pairs import PairHooks, pack_pair
     from cell.station import ZenohStation
     from trees.loader import load_tree
 

@@ -10,8 +10,14 @@ from pathlib import Path
 import zenoh
 
 from cell.commands.arguments import loopback_endpoint
-from cell.control import DEFAULT_CONTROL_ENDPOINT, CellControlError, read_state, send_command, send_order
-from cell.packml import Command
+from cell.runtime.control import (
+    DEFAULT_CONTROL_ENDPOINT,
+    CellControlError,
+    read_state,
+    send_command,
+    send_order,
+)
+from cell.runtime.packml import Command
 from hal.transport.config import load_config, loopback_config, open_session
 from hal.transport.keys import KeySpace
 

@@ -2,7 +2,7 @@
 
 By default (``--world cell``) the devices act on a :class:`hal.sim.world.CellWorld` with ``--shoe``,
 ``--box`` and ``--seed``, and the process also serves the sim control keys ``sim/reset`` and
-``sim/world`` (:mod:`cell.sim_control`) so a controller (``cell run --config``) can reset the pair and
+``sim/world`` (:mod:`hal.sim.control`) so a controller (``cell run --config``) can reset the pair and
 read the ground truth. ``--world empty`` serves an empty table (transport benchmarks: no rendering
 cost), built by :data:`HOOKS_FACTORY`.
 """
@@ -20,9 +20,9 @@ from types import FrameType
 from typing import Any
 
 from cell.commands.arguments import loopback_endpoint
-from cell.fault_actuator import DeviceServing, FaultActuator, FaultServer
-from cell.sim_control import SimulatedCell, possible_combos
+from hal.sim.control import SimulatedCell, possible_combos
 from hal.sim.devices import DEFAULT_WATCHDOG_S
+from hal.sim.faults import DeviceServing, FaultActuator, FaultServer
 from hal.sim.hooks import EmptyWorld, WorldHooks
 from hal.sim.station import SimStation
 from hal.transport.config import (
@@ -146,7 +146,7 @@ def run(args: argparse.Namespace, hooks_factory: HooksFactory | None = None) -> 
         try:
             servers: Any = host.serve(session, keys)
             fault_server = None
-            if isinstance(host, SimulatedCell):  # faults a controller fires over sim/fault (cell/fault_actuator.py)
+            if isinstance(host, SimulatedCell):  # faults a controller fires over sim/fault (hal/sim/faults.py)
                 servers = DeviceServing(session, keys, host.station, servers)
                 actuator = FaultActuator(host.world, host.station, servers, seed=args.seed).attach()
                 fault_server = FaultServer(session, actuator, keys).start()

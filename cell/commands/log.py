@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cell.production_log import LOG_PATH_ENV, ProductionLog, ProductionLogError, default_log_path
+from cell.runtime.production_log import LOG_PATH_ENV, ProductionLog, ProductionLogError, default_log_path
 
 _RELATIVE = re.compile(r"^(\d+(?:\.\d+)?)\s*([smhd])$")
 _UNIT_S = {"s": 1.0, "m": 60.0, "h": 3600.0, "d": 86400.0}

@@ -60,7 +60,7 @@ def _synth(args: argparse.Namespace) -> int:
     from perception.synth import write_dataset
 
     if args.packing_pairs is not None:
-        from cell.packing_frames import write_packing_frames
+        from cell.tools.packing_frames import write_packing_frames
 
         path, frames = write_packing_frames(args.out, args.packing_pairs, args.seed, progress=True)
         print(f"wrote {path} ({frames} frames of {args.packing_pairs} packed pairs)")

@@ -5,7 +5,7 @@ loopback zenoh peer in this process, the controller reaching it only through the
 ``--config station.toml`` reaches another process (``cell devices --sim``) or a real station.
 Per pair: reset the simulated world to ``--combo`` (or a seeded random combination the shoe type can
 take), run the tree to its end, print progress per stage and step and a summary, or with ``--json``
-one JSON object per pair. The pairs run under the PackML state machine (cell/runtime.py):
+one JSON object per pair. The pairs run under the PackML state machine (cell/runtime/controller.py):
 ``--control ENDPOINT`` serves ``cell/command`` and ``cell/state`` and waits for an operator's reset
 and start; it never exits on an operator's command (``--exit-on-stop``: on a stop), only on a
 signal (SIGTERM, SIGINT: the cell is stopped first) or after ``--wait-s`` without a command.
@@ -28,8 +28,8 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from cell.pairs import PAIR_TIMEOUT_S, STAGES, PairHooks, pack_pair, pick_combo, simulated_shoe
-from cell.production_log import ProductionLogError
+from cell.runtime.pairs import PAIR_TIMEOUT_S, STAGES, PairHooks, pack_pair, pick_combo, simulated_shoe
+from cell.runtime.production_log import ProductionLogError
 from domain.scene import COMBINATIONS
 from hal.interfaces import DeviceError
 from trees.loader import TreeFileError, TreeSpec, load_tree
@@ -125,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
 
             check_loopback_endpoint(args.control)
         if args.record is not None:
-            from cell.record import Recorder
+            from cell.tools.record import Recorder
 
             recorder = Recorder(args.record)
         if args.config is None:  # the tree is known before any device is started
@@ -178,10 +178,10 @@ def run(args: argparse.Namespace) -> int:
 def _run_pairs(args: argparse.Namespace, station: Any, spec: TreeSpec, recorder: Any, out: Any,
                pair_timeout_s: float, faults: Any = None) -> tuple[list[dict[str, Any]], str | None]:
     """The pairs under the PackML runtime, with the control server and the production log if asked."""
-    from cell.control import CellControlServer
-    from cell.packml import CellStateMachine
-    from cell.production_log import ProductionLog, default_log_path
-    from cell.runtime import CellRuntime
+    from cell.runtime.control import CellControlServer
+    from cell.runtime.controller import CellRuntime
+    from cell.runtime.packml import CellStateMachine
+    from cell.runtime.production_log import ProductionLog, default_log_path
     from hal.transport.config import loopback_config, open_session
     from hal.transport.keys import KeySpace
 
@@ -288,7 +288,7 @@ def _station_shoe(station: Any, wanted: str | None) -> str:
 
 def _attach_recorder(station: Any, recorder: Any) -> None:
     from behaviours.perceive import CameraPerception
-    from cell.record import FrameTee, RecordingPerception
+    from cell.tools.record import FrameTee, RecordingPerception
 
     camera = station.camera
     if isinstance(station.perception, CameraPerception):

@@ -56,7 +56,7 @@ _POLL_S = 0.02
 _DONE = object()
 
 
-class _ZenohDevice(Device):
+class ZenohDevice(Device):
     """Connection, liveliness watch and request/reply shared by the three clients."""
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, device: str, timeout: float) -> None:
@@ -233,7 +233,7 @@ _ARM_STOP_OUTCOMES = frozenset({"protective_stop", "emergency_stop", "fault", "w
 """Reply outcomes of a motion the arm cut short by itself (not a requested stop, not a refusal)."""
 
 
-class ZenohArm(_ZenohDevice, Arm):
+class ZenohArm(ZenohDevice, Arm):
     """The arm of a cell over zenoh. ``execute`` blocks until the device replies (motion ended).
 
     While connected it sends the controller's heartbeat on ``arm/heartbeat`` every
@@ -357,7 +357,7 @@ class ZenohArm(_ZenohDevice, Arm):
         self._note_refused_state(fields.get("state"))  # the next read_state never shows the stop again
 
 
-class ZenohGripper(_ZenohDevice, Gripper):
+class ZenohGripper(ZenohDevice, Gripper):
     """The soft gripper of a cell over zenoh."""
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, timeout: float = DEFAULT_TIMEOUT) -> None:
@@ -383,7 +383,7 @@ class ZenohGripper(_ZenohDevice, Gripper):
             raise DeviceError(f"{self.keys.gripper_command}: reply without a valid state: {exc}") from exc
 
 
-class ZenohCamera(_ZenohDevice, Camera):
+class ZenohCamera(ZenohDevice, Camera):
     """The RGB-D camera of a cell over zenoh; each ``read`` is one ``camera/capture`` query."""
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, timeout: float = DEFAULT_TIMEOUT) -> None:

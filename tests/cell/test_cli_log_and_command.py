@@ -11,9 +11,9 @@ import pytest
 
 from cell.cli import main
 from cell.commands.log import parse_since
-from cell.control import CellControlServer
-from cell.packml import CellStateMachine, State
-from cell.production_log import ProductionLog
+from cell.runtime.control import CellControlServer
+from cell.runtime.packml import CellStateMachine, State
+from cell.runtime.production_log import ProductionLog
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import zenoh
 
-from cell.sim_control import SimulatedCell, SimWorldClient, reset_key, snapshot_from_json, snapshot_to_json
 from hal.interfaces import CommandRefusedError
+from hal.sim.control import SimulatedCell, SimWorldClient, reset_key, snapshot_from_json, snapshot_to_json
 from hal.transport.clients import ZenohCamera
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace

@@ -20,8 +20,8 @@ from cell.faults import (
     parse_fault,
     parse_faults,
 )
-from cell.packml import CellStateMachine, State
-from cell.runtime import CellRuntime
+from cell.runtime.controller import CellRuntime
+from cell.runtime.packml import CellStateMachine, State
 from cell.station import DirectStation, ZenohStation
 from hal.transport.config import free_loopback_endpoint
 from tests.hal.transport.helpers import DeviceProcess

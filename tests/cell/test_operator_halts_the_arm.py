@@ -30,8 +30,8 @@ from typing import Any
 import pytest
 import zenoh
 
-from cell.control import CellControlError, read_state, send_command
-from cell.production_log import ProductionLog
+from cell.runtime.control import CellControlError, read_state, send_command
+from cell.runtime.production_log import ProductionLog
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
 from tests.hal.transport.helpers import REPO, DeviceProcess

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from cell.packing_frames import write_packing_frames
+from cell.tools.packing_frames import write_packing_frames
 from perception.dataset import load_coco
 
 

@@ -11,10 +11,10 @@ from typing import Any
 import pytest
 
 from cell.cli import main
-from cell.control import CellControlError, read_state, send_command
 from cell.faults import FaultInjector, FaultRequest
-from cell.packml import CellStateMachine, State
-from cell.runtime import CellRuntime
+from cell.runtime.control import CellControlError, read_state, send_command
+from cell.runtime.controller import CellRuntime
+from cell.runtime.packml import CellStateMachine, State
 from cell.station import DirectStation
 from hal.interfaces import CommandRefusedError
 from hal.messages import ArmMode

@@ -11,10 +11,10 @@ from typing import Any
 import pytest
 
 from cell.cli import main
-from cell.control import CellControlError, read_state, send_command
-from cell.packml import CellStateMachine, State
-from cell.production_log import LOG_PATH_ENV, ProductionLog
-from cell.runtime import CellRuntime
+from cell.runtime.control import CellControlError, read_state, send_command
+from cell.runtime.controller import CellRuntime
+from cell.runtime.packml import CellStateMachine, State
+from cell.runtime.production_log import LOG_PATH_ENV, ProductionLog
 from cell.station import DirectStation
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
@@ -150,7 +150,7 @@ def test_cell_run_logs_every_pair_by_default_and_no_log_records_nothing(
 
 def test_changeover_in_idle_takes_a_valid_tree_for_the_next_order_and_refuses_a_bad_one_by_line(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from cell.control import send_order
+    from cell.runtime.control import send_order
     from trees.loader import DATA_DIR
 
     good = tmp_path / "sports_gentle.yaml"  # a new tree file for the same shoes, beside the library it includes

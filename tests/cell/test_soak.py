@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from cell.faults import CATALOGUE, CameraCheckedOracle, FaultInjector, FaultRequest
-from cell.packml import CellStateMachine, State
-from cell.production_log import ProductionLog
-from cell.runtime import CellRuntime
+from cell.runtime.controller import CellRuntime
+from cell.runtime.packml import CellStateMachine, State
+from cell.runtime.production_log import ProductionLog
 from cell.station import DirectStation
 from tests.cell.test_faults import _operate
 from trees.loader import load_tree

@@ -24,8 +24,8 @@ import pytest
 import zenoh
 
 from cell.cli import main
-from cell.control import CellControlError, CellControlServer, read_state, send_command, send_order
-from cell.packml import CellStateMachine, State
+from cell.runtime.control import CellControlError, CellControlServer, read_state, send_command, send_order
+from cell.runtime.packml import CellStateMachine, State
 from hal.transport.config import free_loopback_port
 from hal.transport.keys import KeySpace
 from tests.hal.transport.helpers import DeviceProcess

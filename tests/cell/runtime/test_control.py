@@ -12,8 +12,8 @@ from typing import Any
 import pytest
 import zenoh
 
-from cell.control import CellControlError, CellControlServer, encode_command, read_state, send_command
-from cell.packml import CellStateMachine, Severity, State
+from cell.runtime.control import CellControlError, CellControlServer, encode_command, read_state, send_command
+from cell.runtime.packml import CellStateMachine, Severity, State
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
 

@@ -6,7 +6,7 @@ import threading
 
 import pytest
 
-from cell.packml import (
+from cell.runtime.packml import (
     ACTING_STATES,
     STATE_COMPLETE,
     WAIT_STATES,
@@ -21,7 +21,7 @@ S = State
 C = Command
 
 # The state model written out by hand from ISA-TR88.00.02 (2015 base model with the optional Hold
-# transitions out of the suspend states), independently of cell.packml.TRANSITIONS.
+# transitions out of the suspend states), independently of cell.runtime.packml.TRANSITIONS.
 EXPECTED_COMMANDS: dict[tuple[State, Command], State] = {
     (S.STOPPED, C.RESET): S.RESETTING,
     (S.COMPLETE, C.RESET): S.RESETTING,

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from cell.production_log import Outcome, ProductionLog, ProductionLogError
+from cell.runtime.production_log import Outcome, ProductionLog, ProductionLogError
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 class FakeClock:
@@ -122,7 +122,7 @@ def test_figures(tmp_path: Path) -> None:
 
 _WRITER = textwrap.dedent("""
     import sys, time
-    from cell.production_log import ProductionLog
+    from cell.runtime.production_log import ProductionLog
     log = ProductionLog(sys.argv[1])
     for pair in range(1000):
         cid = log.begin_cycle(shoe_type="sneaker", box="box-a", initial_combo="top+side")

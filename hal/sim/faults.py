@@ -27,7 +27,7 @@ import zenoh
 
 from hal.interfaces import CommandRefusedError, DeviceError
 from hal.messages import ArmMode, GripperCommand, GripperState, MessageError, RgbdFrame, parse_payload
-from hal.transport.clients import DEFAULT_TIMEOUT, _ZenohDevice
+from hal.transport.clients import DEFAULT_TIMEOUT, ZenohDevice
 from hal.transport.keys import ARM, CAMERA, GRIPPER, KeySpace
 from hal.transport.servers import ArmServer, CameraServer, GripperServer
 from hal.transport.serving import Worker, query_worker
@@ -363,7 +363,7 @@ class FaultServer:
                            "stops": len(self.actuator.stops)}).encode()
 
 
-class RemoteFaults(_ZenohDevice):
+class RemoteFaults(ZenohDevice):
     """The controller's handle on a remote simulator's :class:`FaultServer` (same calls as the actuator)."""
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, timeout: float = DEFAULT_TIMEOUT) -> None:

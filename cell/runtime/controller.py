@@ -1,6 +1,6 @@
 """The cell runtime: pairs packed under the PackML state machine, each pair one cycle of the production log.
 
-:class:`CellRuntime` owns a :class:`cell.packml.CellStateMachine` and runs the acting states:
+:class:`CellRuntime` owns a :class:`cell.runtime.packml.CellStateMachine` and runs the acting states:
 Resetting (the arm's stop cleared where it allows that, arm home; a refusal stops the cell with the
 reason) -> Idle, Starting -> Execute, Execute = pairs one after another with the tree ticked only
 while ``may_tick_tree``. A hold, suspend, stop or abort (operator command, fault or signal) interrupts
@@ -34,9 +34,9 @@ from typing import Any
 import py_trees
 
 from behaviours.world_model import StepRecord
-from cell.packml import WAIT_STATES, CellStateMachine, Command, Severity, State, Transition
-from cell.pairs import PAIR_TIMEOUT_S, PairHooks, pack_pair, pick_combo, simulated_shoe
-from cell.production_log import Outcome, ProductionLog
+from cell.runtime.packml import WAIT_STATES, CellStateMachine, Command, Severity, State, Transition
+from cell.runtime.pairs import PAIR_TIMEOUT_S, PairHooks, pack_pair, pick_combo, simulated_shoe
+from cell.runtime.production_log import Outcome, ProductionLog
 from hal.interfaces import CommandRefusedError, DeviceError
 from hal.messages import NEEDS_RESET, ArmMode, GripperCommand
 from skills.results import MotionInterrupted, SkillStatus

@@ -17,7 +17,7 @@ import numpy as np
 from tqdm import tqdm
 
 from cell.bench.suites import PAPER_SHOES, combos_for
-from cell.pairs import pack_pair
+from cell.runtime.pairs import pack_pair
 from cell.station import DirectStation
 from domain.perceived import Perception
 from hal.sim.render import Renderer

@@ -23,7 +23,7 @@ from typing import Any, Self
 
 import zenoh
 
-from cell.packml import TRANSITIONS, CellStateMachine, Command, Fault, Result, State, Transition
+from cell.runtime.packml import TRANSITIONS, CellStateMachine, Command, Fault, Result, State, Transition
 from hal.messages import MessageError, dumps, ok_reply, parse_payload
 from hal.transport.keys import KeySpace
 from hal.transport.wire import JSON, log, query_payload, refusal, send_reply

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from behaviours.world_model import StepRecord
-from cell.pairs import PairHooks, pack_pair
+from cell.runtime.pairs import PairHooks, pack_pair
 from cell.station import DirectStation
 from hal.robot import HOME_Q
 from trees.loader import load_tree

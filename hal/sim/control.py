@@ -42,7 +42,7 @@ from hal.interfaces import DeviceError
 from hal.messages import MessageError, parse_payload
 from hal.sim.station import SimStation, StationServers
 from hal.sim.world import CellWorld
-from hal.transport.clients import DEFAULT_TIMEOUT, _ZenohDevice
+from hal.transport.clients import DEFAULT_TIMEOUT, ZenohDevice
 from hal.transport.keys import KeySpace
 from hal.transport.serving import Worker, query_worker
 from hal.transport.wire import log, query_payload, refusal, send_reply
@@ -203,7 +203,7 @@ class SimulatedCell:
 # ------------------------------------------------------------------------------------ client side
 
 
-class SimWorldClient(_ZenohDevice):
+class SimWorldClient(ZenohDevice):
     """The controller's handle on a simulated cell's world: reset per pair, ground truth after it."""
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, timeout: float = DEFAULT_TIMEOUT) -> None:

@@ -1,0 +1,1 @@
+"""Engineering tools around the runtime: recording the frames a pair perceives, rendering training frames of packing."""
