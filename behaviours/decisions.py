@@ -20,22 +20,22 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from behaviours.world_model import PackParams, ReorientChoice
-from domain.perceived import KEYPOINT_NAMES, Perception
+from domain.perceived import KEYPOINT_NAMES, PerceivedShoe, Perception
 from domain.scene import ShoeState, VisibleSide
+from skills import registry
+from skills.registry import Selection, SideAfter
 
-PUSH = "push"
-TOPPLE_SIDE = "topple_side"
-TOPPLE_TOP = "topple_top"
-PLACE_FIRST = "place_first"
-PLACE_SECOND = "place_second"
-CONTACT_PLACE = "contact_place"
-GO_HOME = "go_home"
-SKILLS: tuple[str, ...] = (PUSH, TOPPLE_SIDE, TOPPLE_TOP, PLACE_FIRST, PLACE_SECOND, CONTACT_PLACE, GO_HOME)
-"""Registered skill names: push (bottom->side), topple_side (side->top), topple_top (top->side),
-place_first (side shoe near P_B), place_second (side shoe near P_C), contact_place (top shoe on
-the edge near P_C), go_home."""
-TOPPLING_SKILLS = frozenset({PUSH, TOPPLE_SIDE, TOPPLE_TOP})
-SHOE_SKILLS = frozenset(SKILLS) - {GO_HOME}
+PUSH = registry.PUSH
+TOPPLE_SIDE = registry.TOPPLE_SIDE
+TOPPLE_TOP = registry.TOPPLE_TOP
+PLACE_FIRST = registry.PLACE_FIRST
+PLACE_SECOND = registry.PLACE_SECOND
+CONTACT_PLACE = registry.CONTACT_PLACE
+GO_HOME = registry.GO_HOME
+SKILLS: tuple[str, ...] = registry.names()
+"""Registered skill names (skills.registry.SKILLS, in its order): what a tree's skill leaf may name."""
+TOPPLING_SKILLS = frozenset(n for n, s in registry.SKILLS.items() if s.toppling)
+SHOE_SKILLS = frozenset(n for n, s in registry.SKILLS.items() if s.selection is not Selection.NONE)
 
 
 @dataclass(frozen=True)
@@ -78,6 +78,7 @@ class Step:
 
     @property
     def toppling(self) -> bool:
+        """A topple or push: counts in the paper's toppling count."""
         return self.skill in TOPPLING_SKILLS
 
     @property
@@ -95,10 +96,10 @@ def situation_from(perception: Perception) -> Situation:
     """The planner's view of a perception (shoe indices refer to ``perception.shoes``/``shoes_in_box``)."""
     center = None if perception.box is None else np.asarray(perception.box.center)[:2]
 
-    def view(i: int, shoe: object, in_box: bool) -> ShoeView:
-        pos = np.asarray(getattr(shoe, "position"))[:2]
+    def view(i: int, shoe: PerceivedShoe, in_box: bool) -> ShoeView:
+        pos = np.asarray(shoe.position)[:2]
         dist = 0.0 if center is None else float(np.linalg.norm(pos - center))
-        return ShoeView(ShoeState(getattr(shoe, "state")), getattr(shoe, "visible_side"), in_box, i, dist,
+        return ShoeView(ShoeState(shoe.state), shoe.visible_side, in_box, i, dist,
                         (float(pos[0]), float(pos[1])), _outward(shoe))
 
     return Situation(tuple(view(i, s, False) for i, s in enumerate(perception.shoes)),
@@ -228,10 +229,8 @@ def _rolling_away(shoe: ShoeView, partner: ShoeView | None, preferred: VisibleSi
     return VisibleSide.INSIDE if cos_outside > 0 else VisibleSide.OUTSIDE
 
 
-def _outward(shoe: object) -> tuple[float, float] | None:
-    keypoints = getattr(shoe, "keypoints", None)
-    if keypoints is None:
-        return None
+def _outward(shoe: PerceivedShoe) -> tuple[float, float] | None:
+    keypoints = shoe.keypoints
     kp = np.asarray(keypoints, float)
     d = kp[KEYPOINT_NAMES.index("outside"), :2] - kp[KEYPOINT_NAMES.index("inside"), :2]
     norm = float(np.linalg.norm(d))
@@ -242,31 +241,28 @@ def step_for(skill: str, sit: Situation, params: PackParams,
              refused: tuple[tuple[float, float], ...] = ()) -> Step:
     """Which shoe ``skill`` acts on now and with what goal; raises :class:`NoStep` if it does not apply.
 
-    ``refused``: table positions (x, y) where a planner already refused this skill in this pair.
+    Read from the skill's registry record (:class:`skills.registry.Selection`, its ``state`` and
+    ``outcome.side``). ``refused``: table positions (x, y) where a planner already refused this skill
+    in this pair.
     """
-    if skill == GO_HOME:
-        return Step(GO_HOME, None)
-    if skill not in SHOE_SKILLS:
+    spec = registry.SKILLS.get(skill)
+    if spec is None:
         raise NoStep(f"unknown skill {skill!r}")
+    if spec.selection is Selection.NONE:
+        return Step(skill, None)
     table = list(sit.table)
-    if skill == PUSH:
-        shoe = _pick([s for s in table if s.state is ShoeState.BOTTOM], params, refused)
-        return Step(PUSH, shoe, _side_to_pair_with(sit, shoe, params))
-    if skill == TOPPLE_TOP:
-        shoe = _pick([s for s in table if s.state is ShoeState.TOP], params, refused)
-        return Step(TOPPLE_TOP, shoe, _side_to_pair_with(sit, shoe, params))
-    if skill == TOPPLE_SIDE:
-        return Step(TOPPLE_SIDE, _pick([s for s in table if s.state is ShoeState.SIDE], params, refused))
-    if skill == PLACE_FIRST:
-        if sit.box:
+    if spec.selection is Selection.LAST_INTO_BOX:
+        if len(sit.box) != 1 or len(table) != 1:
+            raise NoStep(f"{skill} needs one shoe in the box and one on the table")
+        if table[0].state is not spec.state:
+            raise NoStep(f"{skill} needs the table shoe in the {spec.state} state, it is {table[0].state}")
+        shoe = table[0]
+    else:
+        if spec.selection is Selection.FIRST_INTO_BOX and sit.box:
             raise NoStep("the box already holds a shoe")
-        return Step(PLACE_FIRST, _pick([s for s in table if s.state is ShoeState.SIDE], params, refused))
-    if len(sit.box) != 1 or len(table) != 1:
-        raise NoStep(f"{skill} needs one shoe in the box and one on the table")
-    want = ShoeState.SIDE if skill == PLACE_SECOND else ShoeState.TOP
-    if table[0].state is not want:
-        raise NoStep(f"{skill} needs the table shoe in the {want} state, it is {table[0].state}")
-    return Step(skill, table[0])
+        shoe = _pick([s for s in table if s.state is spec.state], params, refused)
+    want = _side_to_pair_with(sit, shoe, params) if spec.outcome.side is SideAfter.CHOSEN else None
+    return Step(skill, shoe, want)
 
 
 def decide(sit: Situation, params: PackParams) -> Step | None:
@@ -302,21 +298,21 @@ def explain(sit: Situation, params: PackParams) -> str:
 
 
 def ideal_outcome(sit: Situation, step: Step) -> Situation:
-    """The situation a step leaves when it does exactly what it is for."""
+    """The situation a step leaves when it does exactly what it is for (its registry record's ``outcome``)."""
     shoe = step.shoe
     if shoe is None:
         return sit
+    outcome = registry.SKILLS[step.skill].outcome
+    side = {SideAfter.CHOSEN: step.want_visible, SideAfter.NONE: None, SideAfter.KEPT: shoe.visible_side,
+            SideAfter.OPPOSITE_FIRST: _opposite_of_first(sit)}[outcome.side]
+    after = replace(shoe, state=outcome.state or shoe.state, visible_side=side, in_box=outcome.in_box)
     rest = tuple(s for s in sit.table if s is not shoe)
-    if step.skill in (PUSH, TOPPLE_TOP):
-        return Situation(rest + (replace(shoe, state=ShoeState.SIDE, visible_side=step.want_visible),), sit.box)
-    if step.skill == TOPPLE_SIDE:
-        return Situation(rest + (replace(shoe, state=ShoeState.TOP, visible_side=None),), sit.box)
-    if step.skill == CONTACT_PLACE:
-        first = sit.box[0].visible_side
-        landed = replace(shoe, state=ShoeState.SIDE, visible_side=None if first is None else first.opposite(),
-                         in_box=True)
-        return Situation(rest, sit.box + (landed,))
-    return Situation(rest, sit.box + (replace(shoe, in_box=True),))
+    return Situation(rest, sit.box + (after,)) if outcome.in_box else Situation(rest + (after,), sit.box)
+
+
+def _opposite_of_first(sit: Situation) -> VisibleSide | None:
+    first = sit.box[0].visible_side if sit.box else None
+    return None if first is None else first.opposite()
 
 
 UNREACHABLE = 1_000

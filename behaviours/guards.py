@@ -9,14 +9,14 @@ record's ``halt_reason``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any, Protocol
+from collections.abc import Mapping, Sequence
+from typing import Protocol
 
 import py_trees
 from py_trees.common import Access
 
 from behaviours import world_model as wm
-from hal.interfaces import DeviceError
+from hal.interfaces import Arm, Device, DeviceError
 from hal.messages import NEEDS_RESET
 
 UNSAFE_ARM_MODES = NEEDS_RESET
@@ -33,15 +33,15 @@ class HealthSource(Protocol):
 
 
 class DeviceHealth:
-    """A :class:`HealthSource` over HAL devices (``hal.interfaces`` Arm, Gripper, Camera or clients).
+    """A :class:`HealthSource` over HAL devices (``hal.interfaces`` Arm, Gripper, Camera: drivers or clients).
 
-    A device is missing when ``is_connected`` is false or, if it has one, its ``alive`` (bool or
-    callable, e.g. a zenoh liveliness watch) says it is gone.
+    A device is missing when it is not connected or not present (:meth:`hal.interfaces.Device.device_present`:
+    a zenoh client's liveliness watch, a direct driver's connection).
     """
 
-    def __init__(self, arm: Any, devices: dict[str, Any]) -> None:
+    def __init__(self, arm: Arm, devices: Mapping[str, Device]) -> None:
         self.arm = arm
-        self.devices = devices
+        self.devices = dict(devices)
 
     def arm_problem(self) -> str | None:
         try:
@@ -51,13 +51,8 @@ class DeviceHealth:
         return f"arm in {mode}" if mode in UNSAFE_ARM_MODES else None
 
     def missing_devices(self) -> tuple[str, ...]:
-        missing = []
-        for name, device in self.devices.items():
-            alive = getattr(device, "alive", True)
-            alive = alive() if callable(alive) else alive
-            if not getattr(device, "is_connected", True) or not alive:
-                missing.append(name)
-        return tuple(missing)
+        return tuple(name for name, device in self.devices.items()
+                     if not device.is_connected or not device.device_present())
 
 
 GUARD_CHECKS: tuple[str, ...] = ("arm_mode_ok", "devices_present")

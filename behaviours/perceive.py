@@ -17,6 +17,7 @@ from py_trees.common import Access, Status
 
 from behaviours import world_model as wm
 from domain.perceived import Perception
+from hal.messages import RgbdFrame
 
 
 class PerceptionSource(Protocol):
@@ -25,18 +26,29 @@ class PerceptionSource(Protocol):
     def perceive(self) -> Perception: ...
 
 
+class FrameReader(Protocol):
+    """Where frames come from: a camera (hal.interfaces.Camera) or a wrapper of one (a recorder's tee)."""
+
+    def read(self, timeout: float | None = None) -> RgbdFrame: ...
+
+
+class FramePerceiver(Protocol):
+    """What turns one RGB-D frame into a perception (perception.pipeline.Perceiver)."""
+
+    def perceive(self, frame: RgbdFrame) -> Perception: ...
+
+
 class CameraPerception:
     """Camera + perceiver as a :class:`PerceptionSource`: one ``camera.read`` then ``perceiver.perceive``."""
 
-    def __init__(self, camera: Any, perceiver: Any, read_timeout_s: float = 5.0) -> None:
+    def __init__(self, camera: FrameReader, perceiver: FramePerceiver, read_timeout_s: float = 5.0) -> None:
         self.camera = camera
         self.perceiver = perceiver
         self.read_timeout_s = read_timeout_s
 
     def perceive(self) -> Perception:
         frame = self.camera.read(timeout=self.read_timeout_s)
-        result: Perception = self.perceiver.perceive(frame)
-        return result
+        return self.perceiver.perceive(frame)
 
 
 class Perceive(py_trees.behaviour.Behaviour):

@@ -115,7 +115,7 @@ def check_param(name: str, value: Any) -> str | None:
         return f"unknown parameter (known: {', '.join(PARAM_KINDS)})"
     if isinstance(kinds[0], str):
         if str(value) not in kinds:
-            return f"expected one of {', '.join(kinds)}, got {value!r}"  # type: ignore[arg-type]
+            return f"expected one of {', '.join(kinds)}, got {value!r}"
         return None
     if kinds == (bool,):
         return None if isinstance(value, bool) else f"expected true or false, got {value!r}"

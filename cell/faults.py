@@ -30,17 +30,23 @@ from typing import Any
 import numpy as np
 
 from behaviours import decisions
+from behaviours.world_model import PackParams
+from cell.runtime.contracts import RunningSkill, SkillRunner, Station
+from cell.station import DirectStation, OraclePerception, ZenohStation
 from domain.perceived import Perception
-from hal.interfaces import DeviceError
+from hal.interfaces import Camera, DeviceError
 from hal.sim.faults import LINK_DROP_S, FaultActuator, MotionLog, RemoteFaults
+from skills.plan import MotionPlan
+from skills.registry import SKILLS, Kind
+from skills.results import SkillResult
 
 __all__ = ["CATALOGUE", "LINK_DROP_S", "CameraCheckedOracle", "FaultInjector", "FaultRequest", "MotionLog",
            "parse_fault", "parse_faults"]
 
-TRANSFER_SKILLS = frozenset({decisions.PLACE_FIRST, decisions.PLACE_SECOND, decisions.CONTACT_PLACE,
-                             "pick_and_place_first", "pick_and_place_second"})
-"""Skills that carry a shoe (tree step names and the planners' plan names, which differ for pick-and-place)."""
-TOPPLE_SKILLS = frozenset(decisions.TOPPLING_SKILLS)
+TRANSFER_SKILLS = frozenset(name for name, spec in SKILLS.items() if spec.grasps)
+"""Skills that carry a shoe (skills.registry: ``grasps``)."""
+TOPPLE_SKILLS = frozenset(name for name, spec in SKILLS.items() if spec.kind is Kind.REORIENTATION)
+"""Skills that turn a shoe over on the table (skills.registry: a reorientation)."""
 
 
 @dataclass(frozen=True)
@@ -142,25 +148,25 @@ class FaultInjector:
         self.schedule = schedule
         self.seed = seed
         self.fired: list[Fired] = []
-        self.actuator: Any = None
+        self.actuator: FaultActuator | RemoteFaults | None = None
         self._pair = -1
         self._pending: list[FaultRequest] = []
         self._step = 0
         self._skill = ""
-        self._station: Any = None
+        self._station: Station | None = None
         self._after_skill: list[str] = []
 
     # ------------------------------------------------------------------------------ wiring
 
-    def attach(self, station: Any) -> FaultInjector:
+    def attach(self, station: Station) -> FaultInjector:
         """Wrap the station's skills (to count steps) and reach its simulator (ValueError if it cannot take them)."""
         actuator = _actuator(station, self.seed)
-        zenoh_station = hasattr(station, "session")
         for request in self.requests:
-            if CATALOGUE[request.name].needs_zenoh and not zenoh_station:
+            if CATALOGUE[request.name].needs_zenoh and not isinstance(station, ZenohStation):
                 raise ValueError(f"fault {request.name!r} needs the zenoh station (not --in-process)")
             if request.name in FLOODS:
-                if getattr(station.config, "zenoh_config", None) is not None:
+                assert isinstance(station, ZenohStation)  # every flood needs zenoh (checked above)
+                if station.config.zenoh_config is not None:
                     raise ValueError(f"fault {request.name!r} floods from a loopback session; this station is "
                                      "reached through an explicit zenoh config file")
                 continue
@@ -174,15 +180,22 @@ class FaultInjector:
     @property
     def motions(self) -> MotionLog:
         """Execute requests the simulated arm received (empty for a remote simulator)."""
-        return getattr(self.actuator, "motions", _NO_MOTIONS)
+        return self.actuator.motions if isinstance(self.actuator, FaultActuator) else _NO_MOTIONS
 
     @property
     def stops(self) -> list[tuple[str, float]]:
-        return list(getattr(self.actuator, "stops", []))
+        """Every stop or kill the local simulator acted out (name, monotonic time); empty for a remote one."""
+        return list(self.actuator.stops) if isinstance(self.actuator, FaultActuator) else []
 
     @property
     def delivered(self) -> list[str]:
-        return list(getattr(self.actuator, "delivered", []))
+        """Camera and gripper faults the local simulator's devices acted out; empty for a remote one."""
+        return list(self.actuator.delivered) if isinstance(self.actuator, FaultActuator) else []
+
+    def _acting(self) -> FaultActuator | RemoteFaults:
+        if self.actuator is None:
+            raise RuntimeError("the fault injector is not attached to a station: call attach(station) first")
+        return self.actuator
 
     def begin_pair(self, index: int, resume: bool = False) -> None:
         """A pair starts (or resumes after a hold: its step count and pending faults carry on)."""
@@ -210,31 +223,37 @@ class FaultInjector:
         if name in AFTER_SKILL:
             self._after_skill.append(name)
         elif name in FLOODS:
-            threading.Thread(target=FLOODS[name], args=(self._station,), name=name, daemon=True).start()
+            station = self._station
+            assert isinstance(station, ZenohStation)  # attach() lets a flood through only on a zenoh station
+            threading.Thread(target=FLOODS[name], args=(station,), name=name, daemon=True).start()
         else:
-            self.actuator.fire(name)
+            self._acting().fire(name)
 
     def on_skill_end(self) -> None:
         """Called once as each skill's execution ends: fire what waits for the end (camera_killed)."""
         due, self._after_skill = self._after_skill, []
         for name in due:
-            self.actuator.fire(name)
+            self._acting().fire(name)
 
     def kill(self) -> None:
-        """The devices stop serving now (as ``device_killed`` does mid-motion)."""
-        self.actuator.kill()
+        """The devices stop serving now (as ``device_killed`` does mid-motion); the simulator must run here."""
+        actuator = self._acting()
+        if not isinstance(actuator, FaultActuator):
+            raise ValueError("kill needs the simulator in this process (the in-process or embedded station); "
+                             "a remote one takes only the catalogue's faults over sim/fault")
+        actuator.kill()
 
     def revive(self) -> None:
         """The devices are back (serving again / connected); the cell still waits for the operator."""
-        self.actuator.revive()
+        self._acting().revive()
 
     def reset_arm(self) -> None:
         """The operator's reset at the arm after a protective or emergency stop."""
-        self.actuator.reset_arm()
+        self._acting().reset_arm()
 
 
 
-def _malformed_flood(station: Any) -> None:
+def _malformed_flood(station: ZenohStation) -> None:
     """Malformed payloads on arm/execute and gripper/command from a second session (a rogue peer)."""
     keys = station.config.keys
     with _second_session(station) as session:
@@ -247,7 +266,7 @@ def _malformed_flood(station: Any) -> None:
                 del reply  # the server's refusal; only that it answers, not what
 
 
-def _capture_flood(station: Any) -> None:
+def _capture_flood(station: ZenohStation) -> None:
     """FLOOD_CAPTURES capture requests at once from a second session that waits FLOOD_CAPTURE_WAIT_S for each."""
     from hal.messages import CAPTURE_SCHEMA, dumps
 
@@ -261,7 +280,7 @@ def _capture_flood(station: Any) -> None:
 
 
 @contextlib.contextmanager
-def _second_session(station: Any) -> Iterator[Any]:
+def _second_session(station: ZenohStation) -> Iterator[Any]:
     from hal.transport.config import loopback_config, open_session
 
     session = open_session(loopback_config(connect=list(station.config.connect)))
@@ -271,23 +290,22 @@ def _second_session(station: Any) -> Iterator[Any]:
         session.close()  # type: ignore[no-untyped-call]
 
 
-FLOODS: dict[str, Callable[[Any], None]] = {"malformed_flood": _malformed_flood, "capture_flood": _capture_flood}
+FLOODS: dict[str, Callable[[ZenohStation], None]] = {"malformed_flood": _malformed_flood, "capture_flood": _capture_flood}
 """Faults acted out by a second zenoh session of the controller's process, on a thread of their own."""
 
 _NO_MOTIONS = MotionLog()
 
 
-def _actuator(station: Any, seed: int) -> Any:
+def _actuator(station: Station, seed: int) -> FaultActuator | RemoteFaults:
     """Where the faults are acted out: the simulator in this process, or a remote one over sim/fault."""
-    host = getattr(station, "host", None)
-    if host is not None:  # embedded ZenohStation: SimulatedCell served in this process
-        serving = station._host_servers
-        heartbeat = getattr(station.arm, "heartbeat", None)
-        return FaultActuator(host.world, host.station, serving, seed=seed, heartbeat=heartbeat).attach()
-    if hasattr(station, "station") and hasattr(station, "world"):  # DirectStation
+    if isinstance(station, ZenohStation) and station.host is not None:  # embedded: SimulatedCell served here
+        host = station.host
+        return FaultActuator(host.world, host.station, station._host_servers, seed=seed,
+                             heartbeat=station.arm.heartbeat_sender).attach()
+    if isinstance(station, DirectStation):
         return FaultActuator(station.world, station.station, None, seed=seed).attach()
-    config = getattr(station, "config", None)
-    if config is not None and config.simulated and hasattr(station, "session"):
+    if isinstance(station, ZenohStation) and station.config.simulated:
+        config = station.config
         remote = RemoteFaults(station.session, config.keys, config.timeouts.command_s)
         remote.connect()
         try:
@@ -305,32 +323,44 @@ def _actuator(station: Any, seed: int) -> Any:
 class _CountingSkills:
     """The station's skill backend, telling the injector when each skill starts."""
 
-    def __init__(self, skills: Any, injector: FaultInjector) -> None:
+    def __init__(self, skills: SkillRunner, injector: FaultInjector) -> None:
         self._skills, self._injector = skills, injector
 
-    def start(self, plan: Any) -> Any:
-        self._injector.on_skill_start(str(plan.skill))
+    def plan(self, step: decisions.Step, perception: Perception, params: PackParams) -> MotionPlan:
+        return self._skills.plan(step, perception, params)
+
+    def start(self, plan: MotionPlan) -> RunningSkill:
+        self._injector.on_skill_start(plan.skill)
         return _WatchedExecution(self._skills.start(plan), self._injector.on_skill_end)
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._skills, name)
+    def home(self, speed_scale: float = 0.5, tolerance: float = 1e-3, *,
+             interrupted: Callable[[], str | None] | None = None) -> float:
+        return self._skills.home(speed_scale, tolerance, interrupted=interrupted)
 
 
 class _WatchedExecution:
     """A running skill that tells ``on_end`` once, the first time its poll returns a result."""
 
-    def __init__(self, execution: Any, on_end: Callable[[], None]) -> None:
+    def __init__(self, execution: RunningSkill, on_end: Callable[[], None]) -> None:
         self._execution, self._on_end, self._ended = execution, on_end, False
 
-    def poll(self) -> Any:
+    @property
+    def running(self) -> bool:
+        return self._execution.running
+
+    def poll(self) -> SkillResult | None:
         result = self._execution.poll()
         if result is not None and not self._ended:
             self._ended = True
             self._on_end()
         return result
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._execution, name)
+    def wait(self, timeout: float | None = None) -> SkillResult | None:
+        """The execution's own wait (the pair loop's pause); the end is told by the next ``poll``."""
+        return self._execution.wait(timeout)
+
+    def cancel(self) -> bool:
+        return self._execution.cancel()
 
 
 class CameraCheckedOracle:
@@ -341,7 +371,7 @@ class CameraCheckedOracle:
     or hole-ridden frame gives a Perception with ``problems`` instead of ground truth.
     """
 
-    def __init__(self, camera: Any, oracle: Any, read_timeout_s: float = 5.0) -> None:
+    def __init__(self, camera: Camera, oracle: OraclePerception, read_timeout_s: float = 5.0) -> None:
         self.camera, self.oracle, self.read_timeout_s = camera, oracle, read_timeout_s
 
     def perceive(self) -> Perception:
@@ -355,5 +385,4 @@ class CameraCheckedOracle:
         if problems:
             return Perception(problems=tuple(problems), table_z=self.oracle.world.snapshot().table_z,
                               stamp=frame.stamp)
-        result: Perception = self.oracle.perceive()
-        return result
+        return self.oracle.perceive()

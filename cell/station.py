@@ -16,40 +16,38 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+import zenoh
 
 from behaviours import decisions
 from behaviours.guards import DeviceHealth
 from behaviours.perceive import CameraPerception, PerceptionSource
 from behaviours.world_model import PackParams
 from cell.config import StationConfig
+from cell.runtime.contracts import SkillRunner
 from domain.catalogue.loader import load_box, load_shoe
 from domain.perceived import Perception
 from domain.scene import SceneSnapshot
+from hal.interfaces import Arm, Camera, Gripper, SupervisedArm
 from hal.robot import HOME_Q, RobotDescription, default_robot
 from hal.sim.control import SimulatedCell, SimWorldClient, possible_combos
 from hal.sim.devices import DEFAULT_WATCHDOG_S
 from hal.sim.faults import DeviceServing
 from hal.sim.station import SimStation
 from hal.sim.world import CellWorld
-from hal.transport.clients import ZenohArm, ZenohCamera, ZenohGripper
+from hal.transport.clients import ZenohArm, ZenohCamera, ZenohDevice, ZenohGripper
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
 from perception.oracle import oracle_perception
-from skills.contact_place import plan_contact_place
 from skills.executor import PlanExecution
-from skills.params import ContactPlaceParams, PickPlaceParams, PushParams, ToppleParams
-from skills.place import plan_pick_and_place_first, plan_pick_and_place_second
-from skills.plan import ArmMotion, MotionPlan, SkillContext
-from skills.push import plan_push
+from skills.home import HomeParams, plan_go_home
+from skills.plan import MotionPlan, SkillContext
+from skills.registry import SKILLS, Selection, SkillRequest
 from skills.results import MotionInterrupted, SkillStatus, precondition
-from skills.topple import plan_topple_side, plan_topple_top
-from skills.trajectory import joint_move_segment
 
 PERCEPTION_MODES = ("keypointnet", "oracle")
 
@@ -59,38 +57,34 @@ HOME_POLL_S = 0.005
 
 
 class StationSkills:
-    """Plans a tree step with the matching planner and runs it on the station's arm and gripper."""
+    """Plans a tree step with its registry record's planner and runs it on the station's arm and gripper."""
 
-    def __init__(self, arm: Any, gripper: Any, robot: RobotDescription) -> None:
+    def __init__(self, arm: Arm, gripper: Gripper, robot: RobotDescription) -> None:
         self.arm = arm
         self.gripper = gripper
         self.robot = robot
 
     def plan(self, step: decisions.Step, perception: Perception, params: PackParams) -> MotionPlan:
+        """The plan of ``step`` on ``perception`` (skills.registry: the record's planner and parameters).
+
+        Raises SkillPlanningError: a precondition failure when the shoe the step was decided for, or
+        the first shoe a last-into-the-box skill needs, is not perceived; the planner's own otherwise.
+        """
+        spec = SKILLS.get(step.skill)
+        if spec is None:
+            raise precondition(f"no planner for skill {step.skill!r}")
         q = np.asarray(self.arm.read_state().q, dtype=float)
-        if step.skill == decisions.GO_HOME:
-            return _home_plan(q, self.robot, params.speed_scale)
-        if step.shoe is None or step.shoe.index >= len(perception.shoes):
-            raise precondition(f"{step.skill}: the shoe it was planned for is not perceived")
         ctx = SkillContext(perception, q, self.robot, perception.table_z)
-        shoe = perception.shoes[step.shoe.index]
-        given = planner_params(params)
-        if step.skill == decisions.PUSH:
-            return plan_push(ctx, shoe, step.want_visible or params.preferred_side, given.push)
-        if step.skill == decisions.TOPPLE_SIDE:
-            return plan_topple_side(ctx, shoe, params=given.topple_side)
-        if step.skill == decisions.TOPPLE_TOP:
-            return plan_topple_top(ctx, shoe, step.want_visible or params.preferred_side, params=given.topple_top)
-        if step.skill == decisions.PLACE_FIRST:
-            return plan_pick_and_place_first(ctx, shoe, given.pick_place)
-        if not perception.shoes_in_box:
-            raise precondition(f"{step.skill}: no first shoe perceived in the box")
-        first_x = perception.shoes_in_box[0].x_axis
-        if step.skill == decisions.PLACE_SECOND:
-            return plan_pick_and_place_second(ctx, shoe, first_x, given.pick_place)
-        if step.skill == decisions.CONTACT_PLACE:
-            return plan_contact_place(ctx, shoe, first_x, params=given.contact_place)
-        raise precondition(f"no planner for skill {step.skill!r}")
+        request = SkillRequest()
+        if spec.selection is not Selection.NONE:
+            if step.shoe is None or step.shoe.index >= len(perception.shoes):
+                raise precondition(f"{step.skill}: the shoe it was planned for is not perceived")
+            request = SkillRequest(perception.shoes[step.shoe.index], step.want_visible or params.preferred_side)
+        if spec.selection is Selection.LAST_INTO_BOX:
+            if not perception.shoes_in_box:
+                raise precondition(f"{step.skill}: no first shoe perceived in the box")
+            request = SkillRequest(request.shoe, request.want_visible, perception.shoes_in_box[0].x_axis)
+        return spec.plan(ctx, request, spec.params_from(asdict(params)))
 
     def home(self, speed_scale: float = 0.5, tolerance: float = 1e-3, *,
              interrupted: Callable[[], str | None] | None = None) -> float:
@@ -105,7 +99,7 @@ class StationSkills:
             return 0.0
         if interrupted is not None and (reason := interrupted()) is not None:
             raise MotionInterrupted(reason)
-        plan = _home_plan(q, self.robot, speed_scale)
+        plan = plan_go_home(SkillContext(Perception(), q, self.robot), HomeParams(speed_scale))
         execution = self.start(plan)
         while (result := execution.wait(HOME_POLL_S)) is None:
             if interrupted is not None and (reason := interrupted()) is not None:
@@ -121,55 +115,23 @@ class StationSkills:
         return execution
 
 
-@dataclass(frozen=True)
-class PlannerParams:
-    """What each planner gets from a tree's parameters (:func:`planner_params`)."""
+def planner_params(params: PackParams) -> dict[str, object]:
+    """What each skill's planner gets from a tree's parameters, by skill name (what :class:`StationSkills` plans with).
 
-    push: PushParams
-    topple_side: ToppleParams
-    topple_top: ToppleParams
-    pick_place: PickPlaceParams
-    """pick_and_place_first and pick_and_place_second."""
-    contact_place: ContactPlaceParams
-
-
-def planner_params(params: PackParams) -> PlannerParams:
-    """The one mapping from a tree's parameters to the planners' (the skill backend plans through it).
-
-    ``speed_scale`` reaches every planner (go_home takes it directly); ``grip_pressure`` the grasp of
-    pick_and_place_first/second and contact_place (push and the topples close the fingers into a tip at
-    full supply: nothing is gripped); ``contact_offset_m`` contact_place; ``side_topple`` topple_side.
+    Each registry record says which tree parameters it reads (``SkillSpec.tree_params``):
+    ``speed_scale`` reaches every planner, go_home's included; ``grip_pressure`` the grasp of
+    place_first/second and contact_place (push and the topples close the fingers into a tip at full
+    supply: nothing is gripped); ``contact_offset_m`` contact_place; ``side_topple`` topple_side.
     Every other calibration field keeps the planner's default.
     """
-    speed, grip = params.speed_scale, params.grip_pressure
-    return PlannerParams(
-        push=PushParams(speed_scale=speed),
-        topple_side=ToppleParams(speed_scale=speed, side_rotation=params.side_topple),
-        topple_top=ToppleParams(speed_scale=speed),
-        pick_place=PickPlaceParams(speed_scale=speed, grip_pressure=grip),
-        contact_place=ContactPlaceParams(speed_scale=speed, grip_pressure=grip, offset_m=params.contact_offset_m),
-    )
-
-
-def _home_plan(q: NDArray[np.float64], robot: RobotDescription, speed_scale: float) -> MotionPlan:
-    segment = joint_move_segment(q, np.array(HOME_Q), robot.limits, speed_scale)
-    return MotionPlan("go_home", (ArmMotion(segment, "back to home"),), "arm at home", segment.duration)
+    tree = asdict(params)
+    return {name: spec.params_from(tree) for name, spec in SKILLS.items()}
 
 
 class GroundTruth(Protocol):
     """Anything that gives the simulated scene now (a CellWorld, or SimWorldClient over zenoh)."""
 
     def snapshot(self) -> SceneSnapshot: ...
-
-
-class WorldControl(Protocol):
-    """Sim-only control of the world per pair: reset, ground truth, possible combinations."""
-
-    def reset(self, combo: str, seed: int) -> Any: ...
-
-    def dump(self) -> dict[str, Any]: ...
-
-    def combos(self) -> list[str]: ...
 
 
 class OraclePerception:
@@ -188,7 +150,7 @@ class OraclePerception:
 
 
 class LocalWorldControl:
-    """:class:`WorldControl` of a CellWorld in this process (the DirectStation's)."""
+    """:class:`cell.runtime.contracts.WorldControl` of a CellWorld in this process (the DirectStation's)."""
 
     def __init__(self, world: CellWorld) -> None:
         self.world = world
@@ -203,22 +165,12 @@ class LocalWorldControl:
     def combos(self) -> list[str]:
         return possible_combos(self.world)
 
+    def info(self) -> dict[str, Any]:
+        """The shoe and box types and the combinations, as :meth:`hal.sim.control.SimWorldClient.info` gives them."""
+        return {"shoe": self.world.shoe_model.name, "box": self.world.box_model.name, "combos": self.combos()}
+
     def snapshot(self) -> SceneSnapshot:
         return self.world.snapshot()
-
-
-class PresenceView:
-    """A zenoh client as :class:`behaviours.guards.DeviceHealth` sees a device: connected and alive."""
-
-    def __init__(self, client: Any) -> None:
-        self.client = client
-
-    @property
-    def is_connected(self) -> bool:
-        return bool(self.client.is_connected)
-
-    def alive(self) -> bool:
-        return bool(self.client.device_present())
 
 
 def shipped_weights() -> Path | None:
@@ -227,7 +179,7 @@ def shipped_weights() -> Path | None:
     return path if path.is_file() else None
 
 
-def keypoint_perception(camera: Any, config: StationConfig) -> CameraPerception:
+def keypoint_perception(camera: Camera, config: StationConfig) -> CameraPerception:
     """Camera capture over the HAL -> KeypointNet Perceiver with the station's camera pose and table."""
     from perception.pipeline import Perceiver  # torch is imported only when KeypointNet is used
 
@@ -252,10 +204,10 @@ class DirectStation:
     world: CellWorld
     station: SimStation
     perception: PerceptionSource
-    skills: StationSkills
+    skills: SkillRunner
     health: DeviceHealth
     control: LocalWorldControl
-    camera: Any = None
+    camera: Camera | None = None
     description: str = "in-process simulated station (direct device calls, no zenoh), perception oracle"
     perception_mode: str = "oracle"
 
@@ -267,13 +219,23 @@ class DirectStation:
             raise ValueError(f"perception mode {perception!r}: expected one of {', '.join(PERCEPTION_MODES)}")
         world = CellWorld(load_shoe(shoe), load_box(box), seed=seed)
         station = SimStation(hooks=world, time_scale=time_scale)
-        devices = {"arm": station.arm, "gripper": station.gripper, "camera": station.camera}
+        devices: dict[str, Arm | Gripper | Camera] = {"arm": station.arm, "gripper": station.gripper,
+                                                      "camera": station.camera}
         source: PerceptionSource = (OraclePerception(world, noise_m, seed) if perception == "oracle" else
                                     keypoint_perception(station.camera, StationConfig(simulated=True, weights=weights)))
         return cls(world, station, source, StationSkills(station.arm, station.gripper, station.robot),
                    DeviceHealth(station.arm, devices), LocalWorldControl(world), station.camera,
                    "in-process simulated station (direct device calls, no zenoh), perception " + perception,
                    perception)
+
+    @property
+    def arm(self) -> SupervisedArm:
+        """The simulated arm, called directly."""
+        return self.station.arm
+
+    @property
+    def gripper(self) -> Gripper:
+        return self.station.gripper
 
     @property
     def local_world(self) -> CellWorld:
@@ -288,20 +250,20 @@ class ZenohStation:
     """A cell reached only through zenoh: HAL clients, sim world control (if simulated), perception, skills."""
 
     config: StationConfig
-    session: Any
+    session: zenoh.Session
     arm: ZenohArm
     gripper: ZenohGripper
     camera: ZenohCamera
     control: SimWorldClient | None
     perception: PerceptionSource
-    skills: StationSkills
+    skills: SkillRunner
     health: DeviceHealth
     perception_mode: str
     description: str = ""
     host: SimulatedCell | None = None
-    _host_session: Any = None
+    _host_session: zenoh.Session | None = None
     _host_servers: DeviceServing | None = None
-    _clients: list[Any] = field(default_factory=list)
+    _clients: list[ZenohDevice] = field(default_factory=list)
 
     @classmethod
     def connect(cls, config: StationConfig, perception: str | None = None, seed: int | None = None,
@@ -315,19 +277,18 @@ class ZenohStation:
         session = open_session(config.zenoh())
         keys = config.keys
         t = config.timeouts
-        clients: list[Any] = []
+        clients: list[ZenohDevice] = []
         try:
             arm, gripper, camera = (ZenohArm(session, keys, t.command_s), ZenohGripper(session, keys, t.command_s),
                                     ZenohCamera(session, keys, max(t.command_s, t.capture_s)))
             control = SimWorldClient(session, keys, t.command_s) if config.simulated else None
-            for client in (arm, gripper, camera, control):
-                if client is None:
-                    continue
-                client.connect()
-                clients.append(client)
-            for client in clients:
-                if not client.wait_for_device(t.device_wait_s):
-                    raise ConnectionError(f"no {client.device} on {keys.prefix} within {t.device_wait_s} s: "
+            wanted: list[ZenohDevice] = [arm, gripper, camera] + ([] if control is None else [control])
+            for device in wanted:
+                device.connect()
+                clients.append(device)
+            for device in clients:
+                if not device.wait_for_device(t.device_wait_s):
+                    raise ConnectionError(f"no {device.device} on {keys.prefix} within {t.device_wait_s} s: "
                                           f"is `cell devices --sim` (or the station) running and reachable via "
                                           f"{config.zenoh_config or ', '.join(config.connect)}?")
             if mode == "oracle":
@@ -335,16 +296,16 @@ class ZenohStation:
                 source: PerceptionSource = OraclePerception(control, config.noise_m, seed)
             else:
                 source = keypoint_perception(camera, config)
-            devices = {"arm": PresenceView(arm), "gripper": PresenceView(gripper), "camera": PresenceView(camera)}
+            devices: dict[str, Arm | Gripper | Camera] = {"arm": arm, "gripper": gripper, "camera": camera}
             where = config.zenoh_config or ", ".join(config.connect)
             return cls(config, session, arm, gripper, camera, control, source,
                        StationSkills(arm, gripper, robot or default_robot()),
                        DeviceHealth(arm, devices), mode,
                        f"station {keys.prefix} over zenoh ({where}), perception {mode}", _clients=clients)
         except BaseException:
-            for client in reversed(clients):
-                client.close()
-            session.close()
+            for device in reversed(clients):
+                device.close()
+            session.close()  # type: ignore[no-untyped-call]
             raise
 
     @classmethod
@@ -370,7 +331,7 @@ class ZenohStation:
             except BaseException:  # the servers' threads stop before the session and the devices they read
                 if servers is not None:
                     servers.close()
-                host_session.close()
+                host_session.close()  # type: ignore[no-untyped-call]
                 raise
         except BaseException:
             host.close()
@@ -390,17 +351,17 @@ class ZenohStation:
             client.close()
         self._clients.clear()
         if not self.session.is_closed():
-            self.session.close()
+            self.session.close()  # type: ignore[no-untyped-call]
         if self._host_servers is not None:
             self._host_servers.close()
             self._host_servers = None
         if self.host is not None:
             self.host.close()
         if self._host_session is not None and not self._host_session.is_closed():
-            self._host_session.close()
+            self._host_session.close()  # type: ignore[no-untyped-call]
 
 
-def _listen_on_free_port(tries: int = 5) -> tuple[Any, str]:
+def _listen_on_free_port(tries: int = 5) -> tuple[zenoh.Session, str]:
     """A loopback peer listening on a free port (another process may take a port between pick and bind)."""
     last: Exception | None = None
     for _ in range(tries):

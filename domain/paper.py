@@ -1,7 +1,7 @@
 """The paper's measured figures (Dong et al., every table it reports), shipped as data in the package.
 
 ``paper_tables.json`` beside this module is the one copy: the calibration of the section simulator
-(:mod:`hal.sim.calibration`) and the benchmark's report (:mod:`cell.bench.paper`) read their figures
+(:mod:`cell.bench.calibration`) and the benchmark's report (:mod:`cell.bench.paper`) read their figures
 from it, so an installed controller needs nothing outside its package. Counts are out of 10 trials;
 null is the paper's N/A (a shoe type with no stable bottom state).
 """

@@ -45,7 +45,7 @@ class PerceivedShoe:
         return np.array([np.cos(self.yaw), np.sin(self.yaw), 0.0])
 
     def keypoint(self, name: str) -> NDArray[np.float64]:
-        return self.keypoints[KEYPOINT_NAMES.index(name)]
+        return np.asarray(self.keypoints[KEYPOINT_NAMES.index(name)], dtype=np.float64)
 
     def to_json(self) -> dict[str, Any]:
         return {"state": str(self.state), "visible_side": None if self.visible_side is None else str(self.visible_side),

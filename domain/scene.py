@@ -222,7 +222,7 @@ def default_camera_pose() -> NDArray[np.float64]:
     Optical frame: z along the view (world -z), image x to the right = world +y, image y down =
     world +x. At 1.0 m above the table a 640x480 D415 sees 1.04 m (y) x 0.78 m (x) of it: the shoe
     area with a roll's margin on every side (a push or topple moves a shoe about 10 cm; at 0.95 m and
-    5 cm further along +x, 13 % of the simulated sports pairs packed with camera perception ended with
+    5 cm further along +x, 13 % of the simulated pairs of one type packed with camera perception ended with
     a shoe partly out of view), and the box.
     """
     t = np.eye(4)

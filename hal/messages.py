@@ -388,6 +388,13 @@ class CameraInfo:
                    str(obj.get("name", "d415")))
 
 
+def _describe_array(value: object) -> str:
+    """An image that is not what a frame needs, for the error: its shape and dtype, or what it is instead."""
+    if isinstance(value, np.ndarray):
+        return f"shape {value.shape}, dtype {value.dtype}"
+    return f"{type(value).__name__} {value!r:.60}"
+
+
 @dataclass(frozen=True)
 class RgbdFrame:
     """One aligned RGB-D frame: colour HxWx3 uint8 (RGB), depth HxW uint16 in mm (0 = no reading)."""
@@ -401,9 +408,9 @@ class RgbdFrame:
     def __post_init__(self) -> None:
         c, d = self.color, self.depth
         if not isinstance(c, np.ndarray) or c.dtype != np.uint8 or c.ndim != 3 or c.shape[2] != 3:
-            raise MessageError(f"color: expected an HxWx3 uint8 array, got {getattr(c, 'shape', c)!r}")
+            raise MessageError(f"color: expected an HxWx3 uint8 array, got {_describe_array(c)}")
         if not isinstance(d, np.ndarray) or d.dtype != np.uint16 or d.ndim != 2:
-            raise MessageError(f"depth: expected an HxW uint16 array, got {getattr(d, 'shape', d)!r}")
+            raise MessageError(f"depth: expected an HxW uint16 array, got {_describe_array(d)}")
         if c.shape[:2] != d.shape:
             raise MessageError(f"color {c.shape[:2]} and depth {d.shape} are not aligned")
         if (self.intrinsics.height, self.intrinsics.width) != d.shape:

@@ -37,9 +37,10 @@ def make_base_crop(color: NDArray[np.uint8], shoe_mask: NDArray[np.bool_] | None
     """Cut a shoe out with its axis turned horizontal (as :func:`perception.crop.shoe_crop_matrix` does)."""
     centre, length, width, angle = shoe_axis(shoe_mask, bbox)
     m = axis_crop_matrix(centre, length, width, angle, BASE_SIZE, BASE_PAD)
-    c = warp(color, m, BASE_SIZE)
+    c = np.asarray(warp(color, m, BASE_SIZE), dtype=np.uint8)
     if shoe_mask is not None:
-        mask = cv2.warpAffine(shoe_mask.astype(np.uint8), m, (BASE_SIZE, BASE_SIZE), flags=cv2.INTER_NEAREST)
+        mask = np.asarray(cv2.warpAffine(shoe_mask.astype(np.uint8), m, (BASE_SIZE, BASE_SIZE),
+                                         flags=cv2.INTER_NEAREST), dtype=np.uint8)
     else:
         mask = np.ones((BASE_SIZE, BASE_SIZE), np.uint8)
     s = BASE_SIZE / (max(length, width, 1.0) * BASE_PAD)
@@ -65,7 +66,7 @@ def color_filter(img: NDArray[np.float32], rng: np.random.Generator) -> NDArray[
         hsv[..., 0] = ((hsv[..., 0].astype(int) + int(rng.integers(-12, 13))) % 180).astype(np.uint8)
         img = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB).astype(np.float32)
     if rng.random() < 0.3:
-        img = cv2.GaussianBlur(img, (3, 3), rng.uniform(0.3, 1.2))
+        img = np.asarray(cv2.GaussianBlur(img, (3, 3), rng.uniform(0.3, 1.2)), dtype=np.float32)
     img = img + rng.normal(0, rng.uniform(0, 6), img.shape).astype(np.float32)
     return np.clip(img, 0, 255)
 

@@ -7,6 +7,8 @@ rotation and mirror for augmentation), so keypoints go back to the image with it
 
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 from numpy.typing import NDArray
@@ -42,14 +44,15 @@ def apply_matrix(m: NDArray[np.float64], points: NDArray[np.float64]) -> NDArray
 
 
 def invert_matrix(m: NDArray[np.float64]) -> NDArray[np.float64]:
-    return cv2.invertAffineTransform(m)
+    return np.asarray(cv2.invertAffineTransform(m), dtype=np.float64)
 
 
-def warp(image: NDArray[np.generic], m: NDArray[np.float64], size: int = CROP_SIZE,
-         nearest: bool = False) -> NDArray[np.generic]:
+def warp(image: NDArray[Any], m: NDArray[np.float64], size: int = CROP_SIZE,
+         nearest: bool = False) -> NDArray[Any]:
     """The crop of ``image`` under ``m`` (border replicated so padding looks like the table)."""
     flags = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
-    return cv2.warpAffine(image, m, (size, size), flags=flags, borderMode=cv2.BORDER_REPLICATE)
+    warped: NDArray[Any] = cv2.warpAffine(image, m, (size, size), flags=flags, borderMode=cv2.BORDER_REPLICATE)
+    return warped
 
 
 def mask_axis(mask: NDArray[np.bool_]) -> tuple[tuple[float, float], float, float, float]:

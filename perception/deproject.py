@@ -26,7 +26,8 @@ def deproject(pixels: NDArray[np.float64], depth_m: NDArray[np.float64], intrins
               world_T_camera: NDArray[np.float64]) -> NDArray[np.float64]:
     """Base-frame points (N x 3) of pixels (N x 2) at optical depths (N, metres)."""
     pc = pixel_rays(intrinsics, pixels) * np.asarray(depth_m, float).reshape(-1, 1)
-    return pc @ world_T_camera[:3, :3].T + world_T_camera[:3, 3]
+    points: NDArray[np.float64] = pc @ world_T_camera[:3, :3].T + world_T_camera[:3, 3]
+    return points
 
 
 def project(points: NDArray[np.float64], intrinsics: CameraIntrinsics,
@@ -47,7 +48,8 @@ def intersect_plane_z(pixels: NDArray[np.float64], z: float | NDArray[np.float64
     origin = world_T_camera[:3, 3]
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (np.asarray(z, float) - origin[2]) / rays_w[:, 2]
-    return origin + rays_w * t.reshape(-1, 1)
+    points: NDArray[np.float64] = origin + rays_w * t.reshape(-1, 1)
+    return points
 
 
 @dataclass
@@ -69,6 +71,6 @@ class HeightMapper:
     def heights(self, depth_mm: NDArray[np.generic]) -> NDArray[np.float64]:
         """Height above the table per pixel; NaN where depth is missing (0) or not finite."""
         d = np.asarray(depth_mm, dtype=np.float64) / 1000.0
-        h = self._rz * d + self.world_T_camera[2, 3] - self.table_z
+        h: NDArray[np.float64] = self._rz * d + self.world_T_camera[2, 3] - self.table_z
         h[~np.isfinite(d) | (d <= 0)] = np.nan
         return h

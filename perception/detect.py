@@ -160,12 +160,12 @@ class DepthDetector:
         out = Detections()
         h = np.nan_to_num(heights, nan=0.0)
         mask = (h > self.min_height).astype(np.uint8)
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        mask = _morphology(mask, cv2.MORPH_CLOSE, 5)
+        mask = _morphology(mask, cv2.MORPH_OPEN, 3)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         px_m2 = self._px_per_m2(0.06)
         comps = sorted(range(1, n), key=lambda i: -stats[i, cv2.CC_STAT_AREA])
-        box_label, leaning = self._find_box(labels, stats, comps, h, out)
+        box_label, leaning = self._find_box(np.asarray(labels, np.int32), np.asarray(stats, np.int32), comps, h, out)
         box_region = np.zeros(mask.shape, np.uint8)
         if out.box is not None:
             cv2.fillPoly(box_region, [out.box.contour.astype(np.int32)], 1)
@@ -183,7 +183,7 @@ class DepthDetector:
         if out.box is not None:
             interior = self._box_interior(out.box, mask.shape)
             inside = ((h > self.min_height + 0.008) & interior).astype(np.uint8)
-            inside = cv2.morphologyEx(inside, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+            inside = _morphology(inside, cv2.MORPH_OPEN, 5)
             n2, lab2, st2, _ = cv2.connectedComponentsWithStats(inside, connectivity=8)
             big = [lab2 == j for j in range(1, n2)
                    if st2[j, cv2.CC_STAT_AREA] / px_m2 >= self.shoe_area_m2[0] * 0.5]
@@ -206,7 +206,7 @@ class DepthDetector:
     def _wall_disk(self) -> NDArray[np.uint8]:
         """A disk ``wall_width`` across, in pixels at shoe height: it fits in any shoe, in no wall."""
         side_px = int(self.wall_width * np.sqrt(self._px_per_m2(0.06))) | 1
-        return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side_px, side_px))
+        return np.asarray(cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side_px, side_px)), dtype=np.uint8)
 
     def _add_shoe(self, comp: NDArray[np.bool_], in_box: bool, area_m2: float, out: Detections) -> None:
         kh, kw = comp.shape
@@ -334,7 +334,7 @@ def _outside(thick: NDArray[np.bool_], hull: NDArray[np.int32]) -> NDArray[np.bo
 
 def _ring(pixels: NDArray[np.bool_]) -> NDArray[np.uint8]:
     """The rim's pixels with the gaps of depth noise closed."""
-    return cv2.morphologyEx(pixels.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
+    return _morphology(pixels.astype(np.uint8), cv2.MORPH_CLOSE, 7)
 
 
 def _ring_hull(ring: NDArray[np.uint8]) -> NDArray[np.int32] | None:
@@ -347,7 +347,7 @@ def _ring_hull(ring: NDArray[np.uint8]) -> NDArray[np.int32] | None:
     ys, xs = np.nonzero(np.isin(lab, keep))
     if len(xs) < 4:
         return None
-    return cv2.convexHull(np.column_stack([xs, ys]).astype(np.int32))
+    return np.asarray(cv2.convexHull(np.column_stack([xs, ys]).astype(np.int32)), dtype=np.int32)
 
 
 def _largest(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -355,4 +355,10 @@ def _largest(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     if n <= 2:
         return mask
-    return lab == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    largest: NDArray[np.bool_] = lab == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    return largest
+
+
+def _morphology(mask: NDArray[np.uint8], operation: int, size: int) -> NDArray[np.uint8]:
+    """``operation`` (cv2.MORPH_OPEN, CLOSE) of a 0/1 mask with a ``size`` x ``size`` square."""
+    return np.asarray(cv2.morphologyEx(mask, operation, np.ones((size, size), np.uint8)), dtype=np.uint8)

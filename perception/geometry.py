@@ -10,6 +10,7 @@ the one whose keypoint is seen: inside hidden -> the outside looks up.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,7 +35,7 @@ and both maps peak at its centre (the hidden one weaker). On held-out renders th
 
 
 def classify_state(confidence: NDArray[np.float64] | tuple[float, ...],
-                   threshold: float | tuple[float, ...] | NDArray[np.float64] = VISIBILITY_THRESHOLD,
+                   threshold: float | Sequence[float] | NDArray[np.float64] = VISIBILITY_THRESHOLD,
                    keypoints: NDArray[np.float64] | None = None,
                    ) -> tuple[ShoeState, VisibleSide | None, tuple[bool, ...]]:
     """Eq. s1 on keypoint confidences (KEYPOINT_NAMES order): state, visible side, visibility flags.

@@ -36,7 +36,7 @@ def soft_argmax(heat: torch.Tensor, eps: float = 1e-8) -> torch.Tensor:
     Unlike a softmax this does not saturate on the arg-max pixel of a noisy early map, and on a clean
     Gaussian peak it gives the peak's centre.
     """
-    b, k, h, w = heat.shape
+    _, _, h, w = heat.shape
     mass = torch.relu(heat) ** 2 + eps
     prob = mass / mass.sum(dim=(-1, -2), keepdim=True)
     xs = torch.arange(w, dtype=heat.dtype, device=heat.device)

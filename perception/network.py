@@ -150,7 +150,7 @@ def _read_blob(path: Path) -> dict[str, Any]:
     """The weights file's dictionary (tensors and plain data only, never code); ValueError naming the file."""
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - torch raises many kinds for an empty, cut or foreign file
+    except Exception as exc:
         text = str(exc).strip()
         first = text.splitlines()[0].split(". ")[0].rstrip(".") if text else type(exc).__name__
         raise ValueError(f"{path}: not a readable KeypointNet weights file (empty, cut short or another "

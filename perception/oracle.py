@@ -87,8 +87,8 @@ def perceive_box(box: BoxPlacement) -> PerceivedBox:
         center=np.array(box.center, dtype=float),
         x_axis=box.x_axis,
         y_axis=box.y_axis,
-        size=tuple(box.size),
-    )  # type: ignore[arg-type]
+        size=(float(box.size[0]), float(box.size[1]), float(box.size[2])),
+    )
 
 
 def oracle_perception(

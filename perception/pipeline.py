@@ -116,7 +116,7 @@ class Perceiver:
             return self._perceive(frame, t0)
         except Exception as exc:  # a last guard: the tree must get a result, not a traceback
             return Perception(problems=(f"perception failed: {type(exc).__name__}: {exc}",), table_z=self.table_z,
-                              stamp=getattr(frame, "stamp", 0.0))
+                              stamp=frame.stamp if isinstance(frame, RgbdFrame) else 0.0)
 
     def _perceive(self, frame: RgbdFrame, t0: float) -> Perception:
         problems: list[str] = []
@@ -226,4 +226,4 @@ class Perceiver:
                              det.bbox)
 
 
-__all__ = ["KEYPOINT_NAMES", "SHIPPED_WEIGHTS", "CROP_SIZE", "KeypointModel", "Perceiver"]
+__all__ = ["CROP_SIZE", "KEYPOINT_NAMES", "SHIPPED_WEIGHTS", "KeypointModel", "Perceiver"]

@@ -3,12 +3,15 @@
 A station trains on its own labelled photos; until then the renderer provides images whose labels come
 from the 3D scene. Scenes are drawn from the cell layout (domain.scene.SHOE_AREA, box at
 DEFAULT_BOX_CENTER) with every shoe type, state, visible side and yaw, small tilts (so roll has
-something to estimate), and non-overlapping shoes fully in view.
+something to estimate), and non-overlapping shoes fully in view. Each type is drawn at its catalogue
+nominal size (the shoe file's ``nominal_size_mm``) and with its catalogue appearance; the default types
+are the catalogue index's ``paper_shoes``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import cache
 from pathlib import Path
 
 import cv2
@@ -16,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from domain.catalogue import load_shoe, paper_shoes
 from domain.scene import (
     DEFAULT_BOX_CENTER,
     DEFAULT_BOX_YAW,
@@ -36,13 +40,13 @@ from hal.sim.render import Renderer, ShoeLabel, rest_on_table
 from perception.dataset import CocoWriter
 from perception.provenance import DataOrigin
 
-NOMINAL_SIZES: dict[str, ShoeSize] = {
-    "sports": ShoeSize(0.281, 0.105, 0.125),
-    "high_heel": ShoeSize(0.255, 0.080, 0.130),
-    "leather": ShoeSize(0.290, 0.105, 0.115),
-    "sandal": ShoeSize(0.2665, 0.100, 0.075),
-}
-"""Lengths from the shoe catalogue; widths and heights typical of each type."""
+
+@cache
+def nominal_size(shoe_type: str) -> ShoeSize:
+    """The catalogue's nominal size of ``shoe_type`` (name or file); CatalogueError names the file and key
+    when the type or its ``nominal_size_mm`` is missing: never another type's size."""
+    return load_shoe(shoe_type).nominal_size
+
 
 STATE_CHOICES: tuple[tuple[ShoeState, VisibleSide | None], ...] = (
     (ShoeState.TOP, None), (ShoeState.SIDE, VisibleSide.INSIDE), (ShoeState.SIDE, VisibleSide.OUTSIDE),
@@ -53,7 +57,7 @@ def random_shoe(rng: np.random.Generator, name: str, handedness: Handedness, sho
                 xy: tuple[float, float], yaw: float, state: ShoeState, side: VisibleSide | None,
                 tilt_deg: float, table_z: float, in_box: bool = False) -> ShoeInScene:
     """One shoe resting on the table (or box floor) in ``state``, tilted by up to ``tilt_deg`` about X."""
-    nominal = NOMINAL_SIZES.get(shoe_type, NOMINAL_SIZES["sports"])
+    nominal = nominal_size(shoe_type)
     size = ShoeSize(nominal.length * scale, nominal.width * scale * rng.uniform(0.95, 1.05),
                     nominal.height * scale * rng.uniform(0.92, 1.08))
     roll = state_roll(state, side, handedness) + np.radians(rng.uniform(-tilt_deg, tilt_deg))
@@ -69,7 +73,7 @@ def _footprint(shoe: ShoeInScene) -> NDArray[np.float32]:
     corners = np.array([[sx * (s.length / 2 + 0.02), sy * (s.width / 2 + 0.02), z] for sx in (-1, 1)
                         for sy in (-1, 1) for z in (-0.02, s.height + 0.02)])
     pts = (corners @ np.array(shoe.pose.rotation).T + np.array(shoe.pose.position))[:, :2]
-    return cv2.convexHull(pts.astype(np.float32)).reshape(-1, 2)
+    return np.asarray(cv2.convexHull(pts.astype(np.float32)), dtype=np.float32).reshape(-1, 2)
 
 
 def _overlap(a: NDArray[np.float32], b: NDArray[np.float32]) -> bool:
@@ -78,13 +82,15 @@ def _overlap(a: NDArray[np.float32], b: NDArray[np.float32]) -> bool:
 
 
 def random_snapshot(rng: np.random.Generator, renderer: Renderer | None = None,
-                    shoe_types: Sequence[str] = tuple(NOMINAL_SIZES), n_shoes: int = 2,
+                    shoe_types: Sequence[str] | None = None, n_shoes: int = 2,
                     p_in_box: float = 0.15, tilt_deg: float = 4.0, stamp: float = 0.0,
                     _retries: int = 20) -> SceneSnapshot:
     """A random scene: the box near its default place and ``n_shoes`` of one type (a pair by default).
 
-    With a renderer, shoes are resampled until all of them are fully in its view.
+    ``shoe_types`` default to the catalogue index's ``paper_shoes``. With a renderer, shoes are resampled
+    until all of them are fully in its view.
     """
+    shoe_types = paper_shoes() if shoe_types is None else shoe_types
     table_z = 0.0
     box = BoxPlacement((DEFAULT_BOX_CENTER[0] + rng.uniform(-0.02, 0.02), DEFAULT_BOX_CENTER[1] +
                         rng.uniform(-0.015, 0.015), table_z), DEFAULT_BOX_YAW + rng.uniform(-0.08, 0.08),

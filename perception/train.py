@@ -72,7 +72,7 @@ def read_labelled_frame(samples: list[KeypointSample], dataset: CocoDataset, map
     bgr = cv2.imread(str(first.image_path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise FileNotFoundError(f"{first.image_path}: cannot read the image")
-    color = bgr[:, :, ::-1].copy()
+    color = np.asarray(bgr[:, :, ::-1], dtype=np.uint8).copy()
     if mapper is None or first.depth_path is None or dataset.intrinsics is None or dataset.world_T_camera is None:
         return color, None, [None] * len(samples)
     depth = cv2.imread(str(first.depth_path), cv2.IMREAD_UNCHANGED)

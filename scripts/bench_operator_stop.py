@@ -144,8 +144,8 @@ def main() -> int:
                 for command in commands:
                     results[command].append(trial(session, keys, samples, command, 1 + i % 4, args.into))
         finally:
-            subscriber.undeclare()
-            session.close()
+            subscriber.undeclare()  # type: ignore[no-untyped-call]
+            session.close()  # type: ignore[no-untyped-call]
             for process in (controller, devices):
                 process.send_signal(signal.SIGTERM)
                 try:

@@ -58,7 +58,7 @@ def main() -> None:
     kp_w = np.column_stack([rng.uniform(0.3, 0.8, 5), rng.uniform(-0.3, 0.1, 5), rng.uniform(0, 0.1, 5)])
 
     def post() -> None:
-        state, side, visible = classify_state(conf, 0.5, kp_w)
+        classify_state(conf, 0.5, kp_w)
         grasp_yaw(kp_w[HEEL], kp_w[TOE])
         shoe_position(kp_w[TOE], kp_w[HEEL], 0.0)
 

@@ -14,6 +14,7 @@ file), unless ``--side-topple`` names another; the output says which calibration
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import statistics
 import time
@@ -21,9 +22,10 @@ from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from cell.station import planner_params
-from domain.catalogue import load_box, load_shoe
+from domain.catalogue import default_shoe, load_box, load_shoe, paper_shoes
 from domain.perceived import PerceivedShoe
 from domain.scene import ShoeState, VisibleSide
 from hal.robot import HOME_Q, default_robot
@@ -38,7 +40,7 @@ from skills.params import (
     SideRotation,
     ToppleParams,
 )
-from skills.place import first_shoe_x_axis, plan_pick_and_place_first, plan_pick_and_place_second
+from skills.place import first_shoe_x_axis, plan_place_first, plan_place_second
 from skills.plan import MotionPlan, SkillContext
 from skills.push import plan_push
 from skills.results import SkillPlanningError
@@ -60,7 +62,9 @@ def product_side_topple(shoe_type: str, speed: float, choice: str | None) -> tup
         return ToppleParams(speed_scale=speed, side_rotation=rotation), f"side_topple {rotation} ({source})"
     params = tree.params if choice is None else tree.params.replace(side_topple=choice)
     source = "--side-topple, not the product's" if choice else f"trees/data/{tree.path.name}, as the product"
-    return planner_params(params).topple_side, f"side_topple {params.side_topple} ({source})"
+    topple = planner_params(params)["topple_side"]
+    assert isinstance(topple, ToppleParams), topple
+    return topple, f"side_topple {params.side_topple} ({source})"
 
 
 def commanded(plan: MotionPlan) -> str:
@@ -75,15 +79,15 @@ def _cases(speed: float, ts: ToppleParams) -> dict[str, tuple[str, ShoeState, Pl
     tt, pu = replace(TOP_TOPPLE, speed_scale=speed), PushParams(speed_scale=speed)
     fx = np.array([1.0, 0.0, 0.0])
     return {
-        "pick_and_place_first": (
+        "place_first": (
             "side+side-io",
             ShoeState.SIDE,
-            lambda c, s: plan_pick_and_place_first(c, s, pp),
+            lambda c, s: plan_place_first(c, s, pp),
         ),
-        "pick_and_place_second": (
+        "place_second": (
             "side+side-io",
             ShoeState.SIDE,
-            lambda c, s: plan_pick_and_place_second(c, s, _second_x(c, s), pp),
+            lambda c, s: plan_place_second(c, s, _second_x(c, s), pp),
         ),
         "contact_place": ("top+top", ShoeState.TOP, lambda c, s: plan_contact_place(c, s, fx, params=cp)),
         "push": ("bottom+bottom", ShoeState.BOTTOM, lambda c, s: plan_push(c, s, VisibleSide.INSIDE, pu)),
@@ -94,14 +98,19 @@ def _cases(speed: float, ts: ToppleParams) -> dict[str, tuple[str, ShoeState, Pl
 
 def _second_x(ctx: SkillContext, shoe: PerceivedShoe) -> np.ndarray:
     """A first-shoe X axis this shoe can pair with (so the benchmark times a plan, not a refusal)."""
-    first = plan_pick_and_place_first(ctx, shoe)
+    first = plan_place_first(ctx, shoe)
     return first_shoe_x_axis(first)
+
+
+def _plan_second(ctx: SkillContext, shoe: PerceivedShoe, *, x_first: NDArray[np.float64],
+                 params: PickPlaceParams) -> MotionPlan:
+    return plan_place_second(ctx, shoe, x_first, params)
 
 
 def bench_planning(repeats: int, speed: float, shoe_type: str, side_topple: str | None) -> None:
     robot = default_robot()
     model = load_shoe(shoe_type)
-    world = CellWorld(model, load_box(shoe_type), robot, seed=0)
+    world = CellWorld(model, load_box(model.default_box), robot, seed=0)
     ts, source = product_side_topple(shoe_type, speed, side_topple)
     print(
         f"planning time per skill ({shoe_type}, {repeats} scenes, best of 3 per scene, speed scale {speed}); "
@@ -121,15 +130,9 @@ def bench_planning(repeats: int, speed: float, shoe_type: str, side_topple: str 
             per = oracle_perception(world.snapshot())
             shoe = next(s for s in per.shoes if s.state is state)
             ctx = SkillContext(per, np.array(HOME_Q), robot)
-            if name == "pick_and_place_second":
+            if name == "place_second":
                 fx = _second_x(ctx, shoe)
-                planner = (
-                    lambda f: (
-                        lambda c, s: plan_pick_and_place_second(  # noqa: E731
-                            c, s, f, PickPlaceParams(speed_scale=speed)
-                        )
-                    )
-                )(fx)
+                planner = functools.partial(_plan_second, x_first=fx, params=PickPlaceParams(speed_scale=speed))
             best = math.inf
             try:
                 for _ in range(3):  # best of three: the machine is shared, preemption is not planning time
@@ -168,7 +171,7 @@ def sim_matrix(n: int, side_topple: str | None) -> None:
         f"\nsimulated outcomes per shoe type ({n} seeds each): expected state reached / tried "
         "(refused plans count as failures, in brackets); side->top as the product commands it"
     )
-    for shoe_type in ("sports", "high_heel", "leather", "sandal"):
+    for shoe_type in paper_shoes():
         model = load_shoe(shoe_type)
         ts, source = product_side_topple(shoe_type, DEFAULT_SPEED_SCALE, side_topple)
         side_calibrations: set[str] = set()
@@ -188,27 +191,27 @@ def sim_matrix(n: int, side_topple: str | None) -> None:
         for seed in range(n):
             want = VisibleSide.INSIDE if seed % 2 == 0 else VisibleSide.OUTSIDE
             cell = sim_cell(shoe_type, "top+top", seed)
-            plan = attempt(cell, lambda c, s, w=want: plan_topple_top(c, s, w), "left")
+            plan = attempt(cell, functools.partial(plan_topple_top, want_visible=want), "left")
             t = cell.truth("left")
             record("top->side", t.state is ShoeState.SIDE and t.visible_side is want, plan)
             cell = sim_cell(shoe_type, "side+side-io", seed)
-            plan = attempt(cell, lambda c, s, p=ts: plan_topple_side(c, s, params=p), "left")
+            plan = attempt(cell, functools.partial(plan_topple_side, params=ts), "left")
             record("side->top", cell.truth("left").state is ShoeState.TOP, plan)
             if plan is not None:
                 side_calibrations.add(commanded(plan))
             if model.has_state("bottom"):
                 cell = sim_cell(shoe_type, "bottom+bottom", seed)
-                plan = attempt(cell, lambda c, s, w=want: plan_push(c, s, w), "left")
+                plan = attempt(cell, functools.partial(plan_push, want_visible=want), "left")
                 t = cell.truth("left")
                 record("bottom->side", t.state is ShoeState.SIDE and t.visible_side is want, plan)
             cell = sim_cell(shoe_type, "side+side-io", seed)
-            first = attempt(cell, plan_pick_and_place_first, "left")
+            first = attempt(cell, plan_place_first, "left")
             plan = (
                 None
                 if first is None
                 else attempt(
                     cell,
-                    lambda c, s, f=first: plan_pick_and_place_second(c, s, first_shoe_x_axis(f)),
+                    functools.partial(plan_place_second, first_x_axis=first_shoe_x_axis(first)),
                     "right",
                 )
             )
@@ -223,12 +226,12 @@ def sim_matrix(n: int, side_topple: str | None) -> None:
             )
             cell = sim_cell(shoe_type, "top+side", seed)
             names = {str(s.state): s.name for s in cell.world.snapshot().shoes}
-            first = attempt(cell, plan_pick_and_place_first, names["side"])
+            first = attempt(cell, plan_place_first, names["side"])
             plan = (
                 None
                 if first is None
                 else attempt(
-                    cell, lambda c, s, f=first: plan_contact_place(c, s, first_shoe_x_axis(f)), names["top"]
+                    cell, functools.partial(plan_contact_place, first_x_axis=first_shoe_x_axis(first)), names["top"]
                 )
             )
             record("pair side+contact", cell.world.checks()["packed"], plan)
@@ -242,7 +245,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=200)
     parser.add_argument("--speed-scale", type=float, default=0.5)
-    parser.add_argument("--shoe", default="sports")
+    parser.add_argument("--shoe", default=default_shoe(), help="shoe type (default: the catalogue's default_shoe)")
     parser.add_argument("--sim-matrix", type=int, default=0, metavar="N")
     parser.add_argument("--side-topple", choices=[str(c) for c in SideRotation], default=None,
                         help="topple_side's rotation instead of the tree file's side_topple (default: the tree's)")

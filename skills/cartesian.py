@@ -68,7 +68,8 @@ def _segment_distance(points: NDArray[np.float64], polyline: NDArray[np.float64]
     ap = points[:, None, :] - a[None, :, :]
     u = np.clip(np.sum(ap * ab[None], axis=2) / denom[None], 0.0, 1.0)
     closest = a[None] + u[..., None] * ab[None]
-    return np.min(np.linalg.norm(points[:, None, :] - closest, axis=2), axis=1)
+    distances: NDArray[np.float64] = np.min(np.linalg.norm(points[:, None, :] - closest, axis=2), axis=1)
+    return distances
 
 
 def pose_path_segment(

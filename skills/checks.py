@@ -76,7 +76,8 @@ class _Shell:
         inside = np.minimum(hx - ax, hy - ay)  # > 0: inside the inner rectangle
         horizontal = np.where(inside > 0.0, inside, out)
         vertical = np.maximum(z - self.height, 0.0) + np.maximum(-z, 0.0)
-        return np.min(np.hypot(horizontal, vertical), axis=1)
+        distances: NDArray[np.float64] = np.min(np.hypot(horizontal, vertical), axis=1)
+        return distances
 
 
 def check_plan(

@@ -100,7 +100,8 @@ def axis_angle(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
     """Rotation matrix of ``angle`` (rad) about the unit vector ``axis`` (Rodrigues)."""
     a = axis / np.linalg.norm(axis)
     k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+    rotation: NDArray[np.float64] = np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+    return rotation
 
 
 def tool_yaw(pose: NDArray[np.float64]) -> float:

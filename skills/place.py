@@ -1,4 +1,4 @@
-"""Pick and place a side-state shoe into the box (the paper's placement rules).
+"""place_first and place_second: pick a side-state shoe and place it into the box (the paper's placement rules).
 
 First shoe: trisection point of P_B P_C closer to P_B, its Z axis (sole -> upper) along -Y_box.
 Second shoe (side state): X axis opposite the first shoe's, trisection point closer to P_C, which
@@ -118,7 +118,7 @@ def _plan_side_place(
     )
 
 
-def plan_pick_and_place_first(
+def plan_place_first(
     ctx: SkillContext, shoe: PerceivedShoe, params: PickPlaceParams = DEFAULT_PICK_PLACE
 ) -> MotionPlan:
     """Pick a side-state shoe and place it as the first shoe (near P_B, Z = -Y_box).
@@ -128,11 +128,11 @@ def plan_pick_and_place_first(
     """
     box = validate_box(ctx.perception.box)
     return _plan_side_place(
-        ctx, shoe, "pick_and_place_first", True, -np.asarray(box.y_axis, dtype=float), params, None
+        ctx, shoe, "place_first", True, -np.asarray(box.y_axis, dtype=float), params, None
     )
 
 
-def plan_pick_and_place_second(
+def plan_place_second(
     ctx: SkillContext,
     shoe: PerceivedShoe,
     first_x_axis: NDArray[np.float64],
@@ -143,7 +143,7 @@ def plan_pick_and_place_second(
     return _plan_side_place(
         ctx,
         shoe,
-        "pick_and_place_second",
+        "place_second",
         False,
         np.asarray(box.y_axis, dtype=float),
         params,
@@ -154,3 +154,4 @@ def plan_pick_and_place_second(
 def first_shoe_x_axis(plan: MotionPlan) -> NDArray[np.float64]:
     """The X axis the first shoe will have in the box, from its plan."""
     return np.array([plan.notes["x_after_x"], plan.notes["x_after_y"], 0.0])
+

@@ -34,7 +34,7 @@ def plan_push(
     want = VisibleSide(want_visible)
     d = face_direction(shoe, want.opposite())
     pos = np.asarray(shoe.position, dtype=float)
-    z = ctx.table_z + max(0.02, params.push_height_fraction * shoe.height)
+    z = ctx.table_z + params.push_height(shoe.height)
     start_xy = pos[:2] - d[:2] * (shoe.width / 2.0 + params.clearance)
     end_xy = pos[:2] + d[:2] * params.push_past_midline
     builder = PlanBuilder(ctx, "push", params.speed_scale)

@@ -3,7 +3,8 @@
 The fingertip is put on the contact point with the gripper tilted by beta, then the gripper turns
 by alpha about its base (the flange) while the fingertip follows the chord of the shoe's own
 rotation by the toppling angle theta; the centre of mass passes over the toppling edge and gravity
-finishes the topple. The section-plane arc comes from :func:`domain.toppling.gripper_arc`.
+finishes the topple. The section-plane arc comes from :func:`domain.toppling.gripper_arc`, the
+calibration of unset parameters from :mod:`domain.motions` (:func:`side_defaults` is re-exported here).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from domain.motions import TOP_DEFAULTS, side_defaults
 from domain.perceived import PerceivedShoe
 from domain.scene import ShoeState, VisibleSide
 from domain.toppling import (
@@ -26,17 +28,14 @@ from domain.toppling import (
 from skills.cartesian import CONTACT_TCP_SPEED
 from skills.geometry import UP, face_direction, horizontal_unit, side_state_z, validate_shoe
 from skills.kinematics import tool_yaw, wrap_angle
-from skills.params import (
-    SIDE_DEFAULTS,
-    SLENDER_ASPECT,
-    SLENDER_SIDE_DEFAULTS,
-    TOP_DEFAULTS,
-    TOP_TOPPLE,
-    SideRotation,
-    ToppleParams,
-)
+from skills.params import TOP_TOPPLE, ToppleParams
 from skills.plan import MotionPlan, PlanBuilder, SkillContext
 from skills.results import planning, precondition
+
+__all__ = ["AUTO_SIDE_TOPPLE", "plan_topple_side", "plan_topple_top", "side_defaults"]
+
+AUTO_SIDE_TOPPLE = ToppleParams()
+"""topple_side's default: every calibration field unset, chosen by :func:`side_defaults` (``auto``)."""
 
 
 def _tool_pose(
@@ -63,7 +62,8 @@ def _execute_arc(
     table_z = builder.ctx.table_z
 
     def world(uv: NDArray[np.float64]) -> NDArray[np.float64]:
-        return pivot + uv[0] * d + (table_z + uv[1]) * UP
+        point: NDArray[np.float64] = pivot + float(uv[0]) * d + (table_z + float(uv[1])) * UP
+        return point
 
     def direction(phi: float) -> NDArray[np.float64]:
         return math.cos(phi) * d + math.sin(phi) * UP
@@ -71,7 +71,7 @@ def _execute_arc(
     shoe_x = np.array([math.cos(shoe.yaw), math.sin(shoe.yaw), 0.0])
     here = tool_yaw(builder.tcp())
     x_axis = shoe_x if abs(wrap_angle(shoe.yaw - here)) <= math.pi / 2 else -shoe_x
-    n = max(2, int(math.ceil((arc.phi_end - arc.phi_start) / params.arc_step)) + 1)
+    n = max(2, math.ceil((arc.phi_end - arc.phi_start) / params.arc_step) + 1)
     poses = [
         _tool_pose(world(arc.fingertip(phi)), direction(phi), x_axis)
         for phi in np.linspace(arc.phi_start, arc.phi_end, n)
@@ -89,17 +89,8 @@ def _execute_arc(
 
 
 def _calibration(params: ToppleParams) -> tuple[float, float, float]:
-    """(contact_inset, press_depth, overshoot) after ``with_defaults``; refuses impossible values."""
-    values = (params.contact_inset, params.press_depth, params.overshoot)
-    if any(v is None or not math.isfinite(v) for v in values):
-        raise ValueError(f"topple parameters must be finite numbers after defaults, got {values}")
-    inset, press, overshoot = (float(v) for v in values)  # type: ignore[arg-type]
-    if not (-0.1 <= inset <= 0.1 and 0.0 <= press <= 0.05 and 0.0 <= overshoot <= 2.0):
-        raise ValueError(
-            f"topple parameters out of range: contact_inset {inset}, press_depth {press}, "
-            f"overshoot {overshoot}"
-        )
-    return inset, press, overshoot
+    """(contact_inset, press_depth, overshoot) after ``with_defaults`` (domain.motions.ToppleMotion.calibration)."""
+    return params.calibration()
 
 
 def _angles_or_refuse(skill: str, compute: object, *args: float) -> ToppleAngles:
@@ -115,33 +106,19 @@ def _angles_or_refuse(skill: str, compute: object, *args: float) -> ToppleAngles
     return angles
 
 
-def side_defaults(across: float, up: float, rotation: SideRotation = SideRotation.AUTO) -> dict[str, float]:
-    """The calibration topple_side fills unset parameters from, for a side-state section ``across`` x ``up``.
-
-    ``rotation`` is the shoe type's choice (a tree's ``side_topple``): ``paper`` and ``slender`` name
-    the calibration; ``auto`` picks by the section: a slender one (across / up >= SLENDER_ASPECT: a
-    high heel, 125 x 74 mm) gets the slender rotation (SLENDER_SIDE_DEFAULTS: onto the flat face,
-    deeper, further), every other the paper's.
-    """
-    rotation = SideRotation(rotation)
-    if rotation is SideRotation.AUTO:
-        rotation = SideRotation.SLENDER if across >= SLENDER_ASPECT * up else SideRotation.PAPER
-    return SLENDER_SIDE_DEFAULTS if rotation is SideRotation.SLENDER else SIDE_DEFAULTS
-
-
 def plan_topple_side(
     ctx: SkillContext,
     shoe: PerceivedShoe,
     direction: NDArray[np.float64] | None = None,
-    params: ToppleParams = ToppleParams(),
+    params: ToppleParams = AUTO_SIDE_TOPPLE,
 ) -> MotionPlan:
     """Side -> top: tip the shoe about its sole edge so the sole lands on the table.
 
     ``direction`` (world, horizontal) is the way the shoe should tip; None = towards the sole, as
     Algorithm 1's toppleDirection finds it from the topline keypoint. A direction towards the upper
     is refused (that tips the shoe onto its upper). Unset calibration fields of ``params`` come from
-    :func:`side_defaults` for ``params.side_rotation`` (``auto``: the slender rotation for a high
-    heel's section); the plan's notes record the values used. Raises SkillPlanningError.
+    :func:`side_defaults` for ``params.side_rotation`` (``auto``: the slender rotation for a slender
+    section); the plan's notes record the values used. Raises SkillPlanningError.
     """
     validate_shoe(shoe)
     if shoe.state is not ShoeState.SIDE:

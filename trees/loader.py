@@ -82,7 +82,8 @@ def available_trees() -> tuple[str, ...]:
 
 
 def resolve_tree_path(name_or_path: str | Path) -> Path:
-    """A shipped tree's name (``sports``) or a path to a tree file; raises FileNotFoundError with the choices."""
+    """A shipped tree's name (its file's stem in trees/data) or a path to a tree file; raises FileNotFoundError
+    with the choices."""
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml") or path.exists():
         if not path.is_file():
@@ -152,7 +153,7 @@ class _Loader:
         try:
             node = yaml.compose(text, Loader=yaml.SafeLoader)
         except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
+            mark = exc.problem_mark if isinstance(exc, yaml.MarkedYAMLError) else None
             self.problems.append(Problem(file, 0 if mark is None else mark.line + 1, f"not valid YAML: {exc}"))
             return None
         if node is None:
@@ -163,7 +164,7 @@ class _Loader:
         file = str(path)
         node = self.read(path, ())
         top = None if node is None else self.mapping(file, node, "tree file")
-        if top is None:
+        if node is None or top is None:
             raise TreeFileError(self.problems)
         self.check_keys(file, top, TREE_KEYS, "tree file")
         self.check_version(file, top, node)
@@ -232,7 +233,7 @@ class _Loader:
                 continue
             node = self.read(target, chain)
             lib = None if node is None else self.mapping(str(target), node, "library file")
-            if lib is None:
+            if node is None or lib is None:
                 continue
             self.check_keys(str(target), lib, LIBRARY_KEYS, "library file (only subtrees)")
             self.check_version(str(target), lib, node)

@@ -3,7 +3,9 @@ and Python subtree factories.
 
 Nothing registers itself on import: :func:`default_registry` lists every entry here, so a reader
 finds all of them in one place. Each node type declares its arguments (type, required, default)
-so the loader can reject a file before anything is built.
+so the loader can reject a file before anything is built. The ``skill`` leaf takes exactly the
+names of the skill registry (:data:`skills.registry.SKILLS`): a skill added there is accepted by
+the loader with no change here.
 """
 
 from __future__ import annotations
@@ -14,11 +16,11 @@ from typing import Any, Literal
 
 import py_trees
 
-from behaviours import decisions
 from behaviours.actions import Assess, GiveUp, ReportFailure, SkillAction
 from behaviours.conditions import Condition, check_names
 from behaviours.guards import GUARD_CHECKS, create_safety_guard_subtree
 from behaviours.perceive import Perceive
+from skills.registry import GO_HOME, SKILLS
 
 Behaviour = py_trees.behaviour.Behaviour
 Category = Literal["leaf", "composite", "decorator"]
@@ -78,6 +80,8 @@ class SubtreeFactory:
     name: str
     build: Callable[[], Behaviour]
     doc: str
+    skills: tuple[str, ...] = ()
+    """The skills (skills.registry names) its skill leaves run, so a tree that uses it is known to use them."""
 
 
 @dataclass(frozen=True)
@@ -89,7 +93,7 @@ class Registry:
 def create_give_up_safely_subtree() -> Behaviour:
     """Send the arm home (even if that fails, still report), then fail with the recorded reason."""
     home = py_trees.decorators.FailureIsSuccess(
-        name="Home even if it fails", child=SkillAction(name="Go home", skill=decisions.GO_HOME))
+        name="Home even if it fails", child=SkillAction(name="Go home", skill=GO_HOME))
     return py_trees.composites.Sequence(name="Give up safely", memory=True,
                                         children=[home, ReportFailure(name="Report failure")])
 
@@ -129,11 +133,12 @@ def default_registry() -> Registry:
                  {"name": NAME, "check": ArgSpec(str, choices=check_names(), doc="the check to evaluate")},
                  "SUCCESS when the named check holds"),
         NodeType("skill", "leaf", SkillAction,
-                 {"name": NAME, "skill": ArgSpec(str, choices=decisions.SKILLS, doc="registered skill name")},
+                 {"name": NAME, "skill": ArgSpec(str, choices=tuple(SKILLS),
+                                                 doc="a skill of skills/registry.py")},
                  "plan and run one skill on the shoe the planner picks"),
         NodeType("give_up", "leaf", GiveUp, {"name": NAME}, "record why no step applies"),
         NodeType("report_failure", "leaf", ReportFailure, {"name": NAME}, "end with FAILURE and the reason"),
     ]
     subtrees = [SubtreeFactory("give_up_safely", create_give_up_safely_subtree,
-                               create_give_up_safely_subtree.__doc__ or "")]
+                               create_give_up_safely_subtree.__doc__ or "", skills=(GO_HOME,))]
     return Registry({t.name: t for t in types}, {s.name: s for s in subtrees})

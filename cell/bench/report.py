@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter, defaultdict
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -69,13 +69,14 @@ def plot_packing(rows: list[dict[str, Any]], out: Path) -> Path:
     shoes = sorted({r["shoe"] for r in rows})
     combos = [c for c in paper.PACKING_SUCCESS_OF_10 if any(r["combo"] == c for r in rows)]
     fig, axes = plt.subplots(1, len(shoes), figsize=(4.5 * len(shoes), 4), squeeze=False, sharey=True)
+    series: tuple[tuple[str, Callable[[str, str], float | None]], ...] = (
+        ("closed loop (sim)", lambda c, s: _rate(rows, c, s, "closed_loop")),
+        ("open loop (sim)", lambda c, s: _rate(rows, c, s, "open_loop")),
+        ("paper (hardware)", paper.paper_packing_rate))
     for ax, shoe in zip(axes[0], shoes, strict=True):
         xs = range(len(combos))
-        for offset, (label, pick) in enumerate((
-                ("closed loop (sim)", lambda c: _rate(rows, c, shoe, "closed_loop")),
-                ("open loop (sim)", lambda c: _rate(rows, c, shoe, "open_loop")),
-                ("paper (hardware)", lambda c: paper.paper_packing_rate(c, shoe)))):
-            values = [pick(c) for c in combos]
+        for offset, (label, pick) in enumerate(series):
+            values = [pick(c, shoe) for c in combos]
             ax.bar([x + (offset - 1) * 0.27 for x in xs], [0 if v is None else 100 * v for v in values],
                    width=0.27, label=label)
         ax.set_xticks(list(xs), combos, rotation=45, ha="right", fontsize=8)

@@ -80,5 +80,5 @@ class _Call:
     def __call__(self, spec: dict[str, Any]) -> _Outcome:
         try:
             return spec, self.trial(spec), None
-        except Exception as exc:  # noqa: BLE001 - any error of a trial is reported with its spec
+        except Exception as exc:
             return spec, None, f"{type(exc).__name__}: {exc}"

@@ -57,7 +57,8 @@ class SimCell:
 
 def sim_cell(shoe_type: str, combo: str, seed: int = 0) -> SimCell:
     robot = default_robot()
-    world = CellWorld(load_shoe(shoe_type), load_box(shoe_type), robot, seed=seed)
+    shoe = load_shoe(shoe_type)
+    world = CellWorld(shoe, load_box(shoe.default_box), robot, seed=seed)
     world.reset(combo)
     arm = SimArm(robot, world, SimClock(math.inf))
     arm.connect()

@@ -58,7 +58,7 @@ class ResultStore:
         return trial_key(spec) in self._records
 
     def add(self, spec: dict[str, Any], result: dict[str, Any]) -> None:
-        record = {"key": trial_key(spec), "spec": spec, "result": result}
+        record: dict[str, Any] = {"key": trial_key(spec), "spec": spec, "result": result}
         with self.path.open("a", encoding="utf-8") as f:
             f.write(json.dumps(record, separators=(",", ":")) + "\n")
             f.flush()

@@ -8,25 +8,27 @@ from __future__ import annotations
 
 from typing import Any
 
+from domain.catalogue import default_shoe, load_shoe, paper_shoes
 from domain.scene import COMBINATIONS
 
-PAPER_SHOES = ("sports", "high_heel", "leather", "sandal")
+__all__ = ["OPEN_LOOP_OVERRIDES", "combos_for", "counts_specs", "default_shoe", "pack_trial", "packing_specs",
+           "paper_shoes"]
+
 OPEN_LOOP_OVERRIDES = {"max_retries_per_step": 0, "max_retries_per_pair": 0}
 """The paper's planner re-plans nothing: any step that misses its goal ends the pair."""
 
 
 def combos_for(shoe: str) -> list[str]:
-    """Combinations the shoe type can start in (no bottom state for high heels and leather)."""
-    from domain.catalogue.loader import load_shoe
-
+    """Combinations the shoe type can start in (only those of its file's ``stable_states``)."""
     model = load_shoe(shoe)
     return [c for c in COMBINATIONS if all(model.has_state(s.split("-")[0]) for s in c.split("+"))]
 
 
-def packing_specs(trials: int, seed: int, shoes: tuple[str, ...] = PAPER_SHOES,
+def packing_specs(trials: int, seed: int, shoes: tuple[str, ...] | None = None,
                   combos: tuple[str, ...] | None = None, perception: str = "oracle") -> list[dict[str, Any]]:
+    """Every (shoe, combination, mode, seed) trial; ``shoes`` default to the catalogue's ``paper_shoes``."""
     specs = []
-    for shoe in shoes:
+    for shoe in paper_shoes() if shoes is None else shoes:
         for combo in combos_for(shoe):
             if combos is not None and combo not in combos:
                 continue
@@ -37,7 +39,9 @@ def packing_specs(trials: int, seed: int, shoes: tuple[str, ...] = PAPER_SHOES,
     return specs
 
 
-def counts_specs(seed: int, shoe: str = "sports", trials: int = 3) -> list[dict[str, Any]]:
+def counts_specs(seed: int, shoe: str | None = None, trials: int = 3) -> list[dict[str, Any]]:
+    """Toppling-count trials of one type (default: the catalogue's ``default_shoe``), with and without contact."""
+    shoe = default_shoe() if shoe is None else shoe
     return [{"suite": "counts", "shoe": shoe, "combo": combo, "mode": "closed_loop", "contact": contact,
              "seed": seed + i}
             for combo in combos_for(shoe) for contact in (True, False) for i in range(trials)]
@@ -55,13 +59,14 @@ def pack_trial(spec: dict[str, Any]) -> dict[str, Any]:
         overrides["use_contact"] = False
     if spec["mode"] == "open_loop":
         overrides.update(OPEN_LOOP_OVERRIDES)
-    tree = load_tree(spec["shoe"], overrides=overrides or None)
+    model = load_shoe(spec["shoe"])
+    tree = load_tree(model.name, overrides=overrides or None)
     perception = spec.get("perception", "oracle")
     if perception == "keypointnet":  # one inference thread per worker: the bench runs a worker per core
         import torch
 
         torch.set_num_threads(1)
-    station = DirectStation.create(spec["shoe"], spec["shoe"], seed=spec["seed"], perception=perception)
+    station = DirectStation.create(spec["shoe"], model.default_box, seed=spec["seed"], perception=perception)
     try:
         summary = pack_pair(station, tree, spec["combo"], spec["seed"], quiet=True)
     finally:

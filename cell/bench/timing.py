@@ -12,9 +12,26 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from behaviours.decisions import Step
+from behaviours.perceive import CameraPerception, FramePerceiver, FrameReader, PerceptionSource
+from behaviours.world_model import PackParams
 from cell.bench.stats import mean, percentile
+from cell.runtime.contracts import RunningSkill, SkillRunner
+from domain.catalogue import load_shoe
+from domain.perceived import Perception
+from hal.messages import RgbdFrame
+from skills.plan import MotionPlan
+
+if TYPE_CHECKING:
+    from cell.station import ZenohStation
+
+CAPTURE = "capture (camera/capture over zenoh)"
+PERCEPTION = "perception (detect + keypoints + box)"
+ORACLE = "perception (oracle)"
+PLANNING = "planning (IK + trajectories + checks)"
+TICK = "tree tick (incl. planning in initialise)"
 
 
 class _Timer:
@@ -23,18 +40,76 @@ class _Timer:
     def __init__(self) -> None:
         self.samples: dict[str, list[float]] = defaultdict(list)
 
-    def wrap(self, stage: str, fn: Callable[..., Any]) -> Callable[..., Any]:
-        def timed(*args: Any, **kwargs: Any) -> Any:
-            t0 = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                self.samples[stage].append(1000.0 * (time.perf_counter() - t0))
-        return timed
+    def time(self, stage: str, t0: float) -> None:
+        """Record the time since ``t0`` (time.perf_counter()) under ``stage``."""
+        self.samples[stage].append(1000.0 * (time.perf_counter() - t0))
 
     def summary(self) -> dict[str, dict[str, float]]:
         return {stage: {"n": float(len(v)), "median_ms": percentile(v, 50), "p99_ms": percentile(v, 99),
                         "total_ms": sum(v)} for stage, v in self.samples.items()}
+
+
+class _TimedCamera:
+    """The perception's camera, each ``read`` timed as CAPTURE."""
+
+    def __init__(self, camera: FrameReader, timer: _Timer) -> None:
+        self.camera, self.timer = camera, timer
+
+    def read(self, timeout: float | None = None) -> RgbdFrame:
+        t0 = time.perf_counter()
+        try:
+            return self.camera.read(timeout=timeout)
+        finally:
+            self.timer.time(CAPTURE, t0)
+
+
+class _TimedPerceiver:
+    """The KeypointNet perceiver, each ``perceive`` timed as PERCEPTION."""
+
+    def __init__(self, perceiver: FramePerceiver, timer: _Timer) -> None:
+        self.perceiver, self.timer = perceiver, timer
+
+    def perceive(self, frame: RgbdFrame) -> Perception:
+        t0 = time.perf_counter()
+        try:
+            return self.perceiver.perceive(frame)
+        finally:
+            self.timer.time(PERCEPTION, t0)
+
+
+class _TimedSource:
+    """A perception source (the oracle), each ``perceive`` timed as ORACLE."""
+
+    def __init__(self, source: PerceptionSource, timer: _Timer) -> None:
+        self.source, self.timer = source, timer
+
+    def perceive(self) -> Perception:
+        t0 = time.perf_counter()
+        try:
+            return self.source.perceive()
+        finally:
+            self.timer.time(ORACLE, t0)
+
+
+class _TimedSkills:
+    """The station's skills, each ``plan`` timed as PLANNING."""
+
+    def __init__(self, skills: SkillRunner, timer: _Timer) -> None:
+        self.skills, self.timer = skills, timer
+
+    def plan(self, step: Step, perception: Perception, params: PackParams) -> MotionPlan:
+        t0 = time.perf_counter()
+        try:
+            return self.skills.plan(step, perception, params)
+        finally:
+            self.timer.time(PLANNING, t0)
+
+    def start(self, plan: MotionPlan) -> RunningSkill:
+        return self.skills.start(plan)
+
+    def home(self, speed_scale: float = 0.5, tolerance: float = 1e-3, *,
+             interrupted: Callable[[], str | None] | None = None) -> float:
+        return self.skills.home(speed_scale, tolerance, interrupted=interrupted)
 
 
 def time_pairs(shoe: str, combos: tuple[str, ...], seed: int, perception: str) -> dict[str, Any]:
@@ -44,16 +119,15 @@ def time_pairs(shoe: str, combos: tuple[str, ...], seed: int, perception: str) -
     from trees.loader import load_tree
 
     timer = _Timer()
-    station = ZenohStation.embedded(shoe, shoe, seed=seed, perception=perception)
+    station = ZenohStation.embedded(shoe, load_shoe(shoe).default_box, seed=seed, perception=perception)
     try:
         source = station.perception
-        if hasattr(source, "camera") and hasattr(source, "perceiver"):
-            source.camera.read = timer.wrap("capture (camera/capture over zenoh)", source.camera.read)
-            source.perceiver.perceive = timer.wrap("perception (detect + keypoints + box)",
-                                                   source.perceiver.perceive)
+        if isinstance(source, CameraPerception):
+            source.camera = _TimedCamera(source.camera, timer)
+            source.perceiver = _TimedPerceiver(source.perceiver, timer)
         else:
-            source.perceive = timer.wrap("perception (oracle)", source.perceive)
-        station.skills.plan = timer.wrap("planning (IK + trajectories + checks)", station.skills.plan)
+            station.perception = _TimedSource(source, timer)
+        station.skills = _TimedSkills(station.skills, timer)
         tick_started: list[float] = []
 
         def gate() -> None:
@@ -61,8 +135,7 @@ def time_pairs(shoe: str, combos: tuple[str, ...], seed: int, perception: str) -
             return None
 
         def tick(_root: Any) -> None:
-            timer.samples["tree tick (incl. planning in initialise)"].append(
-                1000.0 * (time.perf_counter() - tick_started[-1]))
+            timer.time(TICK, tick_started[-1])
 
         tree = load_tree(shoe)
         robot_s, wall_s, packed = 0.0, 0.0, 0
@@ -75,9 +148,9 @@ def time_pairs(shoe: str, combos: tuple[str, ...], seed: int, perception: str) -
     finally:
         station.close()
     stages = timer.summary()
-    ticks = timer.samples["tree tick (incl. planning in initialise)"]
-    planning_ms = sum(timer.samples["planning (IK + trajectories + checks)"])
-    poll_ticks = sorted(ticks)[: max(1, len(ticks) - len(timer.samples["planning (IK + trajectories + checks)"]))]
+    ticks = timer.samples[TICK]
+    planning_ms = sum(timer.samples[PLANNING])
+    poll_ticks = sorted(ticks)[: max(1, len(ticks) - len(timer.samples[PLANNING]))]
     decide_ms = sum(v["total_ms"] for k, v in stages.items() if not k.startswith("tree tick")) + sum(poll_ticks)
     return {"shoe": shoe, "perception": perception, "pairs": len(combos), "packed": packed, "stages": stages,
             "robot_time_s": robot_s, "wall_time_s": wall_s,
@@ -86,7 +159,7 @@ def time_pairs(shoe: str, combos: tuple[str, ...], seed: int, perception: str) -
             "planning_total_ms": planning_ms, "hal": hal}
 
 
-def _hal_latency(station: Any, n: int = 200) -> dict[str, float]:
+def _hal_latency(station: ZenohStation, n: int = 200) -> dict[str, float]:
     """Latencies seen through the zenoh HAL clients: reading the latest arm state (served from the
     client's arm/state subscription) and one camera/capture query round trip with a 640x480 frame."""
     reads = []

@@ -25,7 +25,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     p.add_argument("--trials", type=int, default=10, help="trials per cell (default 10)")
     p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: cores)")
-    p.add_argument("--shoes", default=None, help="comma-separated shoe types (default: the paper's four)")
+    p.add_argument("--shoes", default=None,
+                   help="comma-separated shoe types, each with its tree file (default: the catalogue's paper_shoes; "
+                        "counts and timing: the first, or the catalogue's default_shoe)")
     p.add_argument("--combos", default=None, help="comma-separated combinations (default: all seven)")
     p.add_argument("--perception", choices=("keypointnet", "oracle"), default=None,
                    help="packing suite: perception the trees run on (default oracle, the simulator's ground "
@@ -58,7 +60,8 @@ def _run(args: argparse.Namespace) -> int:
     from cell.bench.runner import run_trials
     from cell.bench.store import ResultStore
 
-    shoes = tuple(args.shoes.split(",")) if args.shoes else suites.PAPER_SHOES
+    shoes = tuple(args.shoes.split(",")) if args.shoes else suites.paper_shoes()
+    single = shoes[0] if args.shoes else suites.default_shoe()  # the counts and timing suites' one type
     combos = tuple(args.combos.split(",")) if args.combos else None
     args.out.mkdir(parents=True, exist_ok=True)
     store = ResultStore(args.out / "results.jsonl")
@@ -78,7 +81,7 @@ def _run(args: argparse.Namespace) -> int:
         sections.append(f"## Packing success (simulation, perception {perception}) vs the paper\n\n" + _packing_goal(rows) + "\n\n"
                         + report.packing_markdown(rows) + "\n\n![packing](packing.png)")
     if args.suite in ("counts", "all"):
-        specs = suites.counts_specs(args.seed, shoe=shoes[0])
+        specs = suites.counts_specs(args.seed, shoe=single)
         run_trials(specs, suites.pack_trial, store, args.jobs, "counts", not args.no_progress)
         records = [r for r in store.records() if r["spec"]["suite"] == "counts"]
         sections.append("## Toppling counts to a placeable pair (runs without retries)\n\n"
@@ -98,7 +101,7 @@ def _run(args: argparse.Namespace) -> int:
         from cell.station import shipped_weights
 
         perception = args.perception or ("keypointnet" if shipped_weights() is not None else "oracle")
-        result = time_pairs(shoes[0], combos or ("top+side", "side+side-same", "bottom+bottom"), args.seed,
+        result = time_pairs(single, combos or ("top+side", "side+side-same", "bottom+bottom"), args.seed,
                             perception)
         summary["timing"] = result
         sections.append("## Timing of a cycle\n\n" + timing_markdown(result))
@@ -144,8 +147,7 @@ def _summary_table(summary: dict[str, Any]) -> str:
 
 def _reorient(args: argparse.Namespace, summary: dict[str, Any]) -> str:
     """The paper's toppling and contact-at-offset experiments in the section simulator."""
-    from cell.bench import report
-    from hal.sim import calibration
+    from cell.bench import calibration, report, suites
 
     trials = max(args.trials, 20)
     rows = calibration.calibration_table(trials, args.seed)
@@ -153,7 +155,7 @@ def _reorient(args: argparse.Namespace, summary: dict[str, Any]) -> str:
     offsets = calibration.PAPER_CONTACT_OFFSETS_MM
     series = {shoe: {kind: [100 * calibration.contact_rate(shoe, o, kind == "second", trials, args.seed)
                             for o in offsets] for kind in ("first", "second")}
-              for shoe in calibration.PAPER_SHOES}
+              for shoe in suites.paper_shoes()}
     report.plot_contact(series, offsets, args.out / "contact.png")
     summary["reorient"] = {"rows": rows, "mean_abs_gap_pp": gap, "contact_series": series}
     return ("## Reorientation primitives (section simulator) vs the paper\n\n"

@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"cell command: {exc}", file=sys.stderr)
         return 3
     finally:
-        session.close()
+        session.close()  # type: ignore[no-untyped-call]
     if args.json:
         print(json.dumps(reply))
     elif args.name == STATUS:

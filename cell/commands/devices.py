@@ -1,7 +1,8 @@
 """`cell devices --sim`: the simulated arm, gripper and camera as their own process, served on zenoh.
 
-By default (``--world cell``) the devices act on a :class:`hal.sim.world.CellWorld` with ``--shoe``,
-``--box`` and ``--seed``, and the process also serves the sim control keys ``sim/reset`` and
+By default (``--world cell``) the devices act on a :class:`hal.sim.world.CellWorld` with ``--shoe``
+(default: the catalogue index's ``default_shoe``), ``--box`` (default: the shoe file's ``default_box``)
+and ``--seed``, and the process also serves the sim control keys ``sim/reset`` and
 ``sim/world`` (:mod:`hal.sim.control`) so a controller (``cell run --config``) can reset the pair and
 read the ground truth. ``--world empty`` serves an empty table (transport benchmarks: no rendering
 cost), built by :data:`HOOKS_FACTORY`.
@@ -20,6 +21,7 @@ from types import FrameType
 from typing import Any
 
 from cell.commands.arguments import loopback_endpoint
+from domain.catalogue import default_shoe, load_shoe
 from hal.sim.control import SimulatedCell, possible_combos
 from hal.sim.devices import DEFAULT_WATCHDOG_S
 from hal.sim.faults import DeviceServing, FaultActuator, FaultServer
@@ -67,8 +69,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                         f"(default {DEFAULT_WATCHDOG_S})")
     p.add_argument("--world", choices=("cell", "empty"), default="cell",
                    help="cell: shoes and box, with sim/reset and sim/world (default); empty: an empty table")
-    p.add_argument("--shoe", default="sports", help="shoe type of the simulator's catalogue (default sports)")
-    p.add_argument("--box", default=None, help="box type (default: the shoe type's)")
+    p.add_argument("--shoe", default=None, metavar="NAME|PATH",
+                   help="shoe type: a catalogue name or a shoe file (default: the catalogue's default_shoe)")
+    p.add_argument("--box", default=None, metavar="NAME|PATH", help="box type (default: the shoe file's default_box)")
     p.add_argument("--seed", default=0, type=int, help="seed of the world (default 0)")
     p.add_argument("--combo", default=None, help="initial combination (default: none until sim/reset)")
     p.set_defaults(func=run)
@@ -100,13 +103,14 @@ def _watchdog(text: str) -> float | None:
 def _host(args: argparse.Namespace, hooks_factory: HooksFactory | None) -> SimulatedCell | SimStation:
     """The simulated side: a cell world with sim control, or the devices on ``hooks_factory``'s world."""
     if hooks_factory is None and args.world == "cell":
-        cell = SimulatedCell(args.shoe, args.box or args.shoe, seed=args.seed, time_scale=args.time_scale,
-                             state_rate_hz=args.state_rate)
+        shoe = args.shoe or default_shoe()
+        cell = SimulatedCell(shoe, args.box or load_shoe(shoe).default_box, seed=args.seed,
+                             time_scale=args.time_scale, state_rate_hz=args.state_rate)
         cell.station.arm.watchdog_s = args.watchdog_s
         if args.combo is not None:
             if args.combo not in possible_combos(cell.world):
                 cell.close()
-                raise ValueError(f"--combo {args.combo!r} is not possible for {args.shoe!r} "
+                raise ValueError(f"--combo {args.combo!r} is not possible for {shoe!r} "
                                  f"(possible: {', '.join(possible_combos(cell.world))})")
             cell.world.reset(args.combo, seed=args.seed)
         return cell

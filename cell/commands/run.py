@@ -3,7 +3,9 @@
 Default (DESIGN.md "Command line"): a simulated station (SimStation around a CellWorld) served on a
 loopback zenoh peer in this process, the controller reaching it only through the zenoh clients.
 ``--config station.toml`` reaches another process (``cell devices --sim``) or a real station.
-Per pair: reset the simulated world to ``--combo`` (or a seeded random combination the shoe type can
+Without ``--shoe`` the embedded station simulates the catalogue index's ``default_shoe``
+(domain/catalogue/catalogue.yaml); without ``--box`` it uses the shoe file's ``default_box`` and without
+``--tree`` the shipped tree named as the shoe type. Per pair: reset the simulated world to ``--combo`` (or a seeded random combination the shoe type can
 take), run the tree to its end, print progress per stage and step and a summary, or with ``--json``
 one JSON object per pair. The pairs run under the PackML state machine (cell/runtime/controller.py):
 ``--control ENDPOINT`` serves ``cell/command`` and ``cell/state`` and waits for an operator's reset
@@ -26,13 +28,19 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cell.runtime.pairs import PAIR_TIMEOUT_S, STAGES, PairHooks, pack_pair, pick_combo, simulated_shoe
 from cell.runtime.production_log import ProductionLogError
+from domain.catalogue import ShoeModel, default_shoe, load_shoe
 from domain.scene import COMBINATIONS
 from hal.interfaces import DeviceError
 from trees.loader import TreeFileError, TreeSpec, load_tree
+
+if TYPE_CHECKING:
+    from cell.config import StationConfig
+    from cell.runtime.contracts import Station
+    from cell.station import DirectStation, ZenohStation
 
 __all__ = ["PAIR_TIMEOUT_S", "STAGES", "PairHooks", "add_parser", "pack_pair", "pick_combo", "run"]
 
@@ -50,10 +58,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         description="Pack pairs with a packing tree. Default: the embedded simulated station, served on a "
                     "loopback zenoh peer in this process and reached through the zenoh clients. "
                     "--config station.toml: a station in another process (cell devices --sim) or a real one.")
-    p.add_argument("--shoe", default=None, help="shoe type of the simulator's catalogue (default sports; with "
-                                                "--config: the station's)")
-    p.add_argument("--box", default=None, help="box type (default: the shoe type's box)")
-    p.add_argument("--tree", default=None, help="tree name or file (default: the shoe type's tree)")
+    p.add_argument("--shoe", default=None, metavar="NAME|PATH",
+                   help="shoe type: a catalogue name or a shoe file (default: the catalogue's default_shoe; "
+                        "with --config: the station's)")
+    p.add_argument("--box", default=None, metavar="NAME|PATH", help="box type (default: the shoe file's default_box)")
+    p.add_argument("--tree", default=None, metavar="NAME|PATH",
+                   help="tree name or file (default: the shipped tree named as the shoe type)")
     p.add_argument("--combo", default="random", choices=COMBINATIONS + ("random",),
                    help="initial combination (default random)")
     p.add_argument("--seed", type=int, default=0, help="seed of the world (pair i uses seed+i)")
@@ -128,9 +138,11 @@ def run(args: argparse.Namespace) -> int:
             from cell.tools.record import Recorder
 
             recorder = Recorder(args.record)
-        if args.config is None:  # the tree is known before any device is started
-            spec = load_tree(args.tree or args.shoe or "sports", overrides=overrides)
-        station = _open_station(args)
+        model = None
+        if args.config is None:  # the shoe and the tree are known before any device is started
+            model = load_shoe(args.shoe or default_shoe())
+            spec = load_tree(args.tree or model.name, overrides=overrides)
+        station = _open_station(args, model)
     except (FileNotFoundError, TreeFileError, ValueError, ConnectionError, OSError) as exc:
         return _fail(str(exc))
     try:
@@ -143,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
     if recorder is not None:
         _attach_recorder(station, recorder)
     injector = None
-    config = getattr(station, "config", None) if args.config is not None else None
+    config = _station_config(station) if args.config is not None else None
     if config is not None and config.faults:  # the station config's [faults] first, then --fault
         faults = parse_faults(config.faults) + faults
     if faults:
@@ -158,7 +170,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"cell run: {station.description}", file=out, flush=True)
     if station.perception_mode == "oracle":
         print(f"  ({PERCEPTION_NOTE})", file=out, flush=True)
-    timeouts = getattr(getattr(station, "config", None), "timeouts", None)
+    remote = _station_config(station)
+    timeouts = remote.timeouts if remote is not None else None
     try:
         summaries, end_reason = _run_pairs(args, station, spec, recorder, out,
                                            timeouts.pair_s if timeouts else PAIR_TIMEOUT_S, injector)
@@ -175,13 +188,14 @@ def run(args: argparse.Namespace) -> int:
     return 0 if summaries and complete and all(s["success"] for s in summaries) else 1
 
 
-def _run_pairs(args: argparse.Namespace, station: Any, spec: TreeSpec, recorder: Any, out: Any,
+def _run_pairs(args: argparse.Namespace, station: DirectStation | ZenohStation, spec: TreeSpec, recorder: Any, out: Any,
                pair_timeout_s: float, faults: Any = None) -> tuple[list[dict[str, Any]], str | None]:
     """The pairs under the PackML runtime, with the control server and the production log if asked."""
     from cell.runtime.control import CellControlServer
     from cell.runtime.controller import CellRuntime
     from cell.runtime.packml import CellStateMachine
     from cell.runtime.production_log import ProductionLog, default_log_path
+    from cell.station import ZenohStation
     from hal.transport.config import loopback_config, open_session
     from hal.transport.keys import KeySpace
 
@@ -196,8 +210,9 @@ def _run_pairs(args: argparse.Namespace, station: Any, spec: TreeSpec, recorder:
     session = server = None
     try:
         if args.control is not None:
-            keys = station.config.keys if hasattr(station, "config") else KeySpace()
-            host = station.session if args.control == CONTROL_ON_STATION else None
+            remote = _station_config(station)
+            keys = remote.keys if remote is not None else KeySpace()
+            host = station.session if args.control == CONTROL_ON_STATION and isinstance(station, ZenohStation) else None
             if host is None:
                 session = host = open_session(loopback_config(listen=[args.control]))
             server = CellControlServer(host, machine, keys, on_order=lambda tree: runtime.select_tree(tree))
@@ -218,7 +233,7 @@ def _run_pairs(args: argparse.Namespace, station: Any, spec: TreeSpec, recorder:
         if server is not None:
             server.close()
         if session is not None:
-            session.close()
+            session.close()  # type: ignore[no-untyped-call]
         if log is not None:
             log.close()
 
@@ -253,7 +268,8 @@ def _stop_on_signals(runtime: Any) -> Iterator[None]:
             signal.signal(sig, handler)
 
 
-def _open_station(args: argparse.Namespace) -> Any:
+def _open_station(args: argparse.Namespace, model: ShoeModel | None) -> DirectStation | ZenohStation:
+    """The station: ``--config``'s, or the embedded one simulating ``model`` in its default box (or ``--box``)."""
     from cell.station import DirectStation, ZenohStation  # heavy imports only when a station is needed
 
     if args.config is not None:
@@ -261,8 +277,10 @@ def _open_station(args: argparse.Namespace) -> Any:
 
         config = load_station_config(args.config)
         return ZenohStation.connect(config, perception=args.perception, seed=args.seed)
-    shoe = args.shoe or "sports"
-    box = args.box or shoe
+    if model is None:
+        raise ValueError("the embedded station needs a shoe model")
+    shoe = args.shoe or model.name  # as given (a catalogue name or a file), so the station loads the same file
+    box = args.box or model.default_box
     weights = None
     if args.weights is not None:
         weights = Path(args.weights)
@@ -275,8 +293,18 @@ def _open_station(args: argparse.Namespace) -> Any:
                                  time_scale=args.time_scale, noise_m=args.noise_m, weights=weights)
 
 
-def _station_shoe(station: Any, wanted: str | None) -> str:
-    """The shoe type the tree is for: the simulated station's (checked against ``--shoe``) or ``--shoe``."""
+def _station_config(station: Station) -> StationConfig | None:
+    """The config of a station reached over zenoh (keys, camera pose, faults, timeouts); None for one in process."""
+    from cell.station import ZenohStation
+
+    return station.config if isinstance(station, ZenohStation) else None
+
+
+def _station_shoe(station: Station, wanted: str | None) -> str:
+    """The shoe type the tree is for: the simulated station's (checked against ``--shoe``) or ``--shoe``
+    (a shoe file's path stands for the type it names)."""
+    if wanted is not None and (wanted.endswith((".yaml", ".yml")) or "/" in wanted):
+        wanted = load_shoe(wanted).name
     actual = simulated_shoe(station)
     if actual is not None and wanted is not None and wanted != actual:
         raise ValueError(f"--shoe {wanted!r} but the station simulates {actual!r} shoes")
@@ -286,15 +314,19 @@ def _station_shoe(station: Any, wanted: str | None) -> str:
     return str(shoe)
 
 
-def _attach_recorder(station: Any, recorder: Any) -> None:
-    from behaviours.perceive import CameraPerception
+def _attach_recorder(station: DirectStation | ZenohStation, recorder: Any) -> None:
+    from behaviours.perceive import CameraPerception, FrameReader
     from cell.tools.record import FrameTee, RecordingPerception
 
-    camera = station.camera
+    camera: FrameReader | None = station.camera
     if isinstance(station.perception, CameraPerception):
-        camera = FrameTee(station.perception.camera)
-        station.perception.camera = camera
-    pose = station.config.camera_pose if hasattr(station, "config") else _default_pose()
+        tee = FrameTee(station.perception.camera)
+        station.perception.camera = tee
+        camera = tee
+    if camera is None:
+        raise ValueError("--record draws on the camera's frames, and this station has no camera")
+    remote = _station_config(station)
+    pose = remote.camera_pose if remote is not None else _default_pose()
     station.perception = RecordingPerception(station.perception, camera, recorder, pose)
 
 

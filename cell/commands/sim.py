@@ -1,9 +1,9 @@
 """`cell sim topple|drop|states`: run one cross-section experiment and write a picture of it.
 
-``cell sim topple --shoe sandal --from bottom --out strip.png`` runs the nominal toppling primitive
-(push from the bottom state, the rotation action from side or top); ``cell sim drop --shoe sports
---offset 10 [--second] --out drop.png`` releases a top-state shoe on the box rim (contact
-reorientation). Both print the outcome; ``--seed`` samples the physical parameters (omit it for
+``cell sim topple --shoe NAME --from bottom --out strip.png`` runs the toppling primitive the
+planners command (push from the bottom state, the rotation action from side or top) on its
+section-plane path (``--paths planned``: the real planner's plan; cell.bench.experiments); ``cell sim drop --shoe NAME --offset 10 [--second]
+--out drop.png`` releases a top-state shoe on the box rim (contact reorientation). Both print the outcome; ``--seed`` samples the physical parameters (omit it for
 the catalogue means). An output ending in .gif is an animation, otherwise a PNG strip.
 """
 
@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cell.bench import experiments as ex
 from domain.catalogue import CatalogueError, ShoeModel, load_box, load_shoe
 from domain.scene import ShoeState
 from hal.sim import section as sec
@@ -29,6 +30,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     top.add_argument("--direction", type=int, choices=(-1, 1), default=1,
                      help="roll towards section +y (1) or -y (-1); from the side state +1 rolls onto the sole")
     top.add_argument("--offset", type=float, default=0.0, help="placement error of the path, mm along y")
+    top.add_argument("--paths", choices=("section", "planned"), default="section",
+                     help="finger path: the section-plane generator (default) or the real planner's plan "
+                          "(towards +y only)")
     top.set_defaults(func=_topple)
     drop = sub.add_parser("drop", help="contact reorientation: release a top-state shoe on the box rim")
     drop.add_argument("--offset", type=float, default=None, help="mm inside the rim (default: the shoe file's)")
@@ -75,8 +79,14 @@ def _topple(args: argparse.Namespace) -> int:
     if not shoe.has_state(str(state)):
         print(f"error: shoe type {shoe.name!r} has no stable {state} state")
         return 2
-    result = sec.topple(shoe, state, _params(shoe, args.seed), direction=args.direction,
-                        offset=args.offset / 1000.0, trace=True)
+    params = _params(shoe, args.seed)
+    if args.paths == "planned":
+        if args.direction != 1:
+            print("error: --paths planned topples towards +y only (--direction 1)")
+            return 2
+        result = ex.planned_topple_episode(shoe, state, params, offset=args.offset / 1000.0, trace=True)
+    else:
+        result = ex.topple(shoe, state, params, direction=args.direction, offset=args.offset / 1000.0, trace=True)
     return _report(args, shoe, result, f"topple from {state}")
 
 
@@ -88,8 +98,8 @@ def _drop(args: argparse.Namespace) -> int:
         print(f"error: {exc}")
         return 2
     offset = shoe.contact_offset if args.offset is None else args.offset / 1000.0
-    result = sec.drop(shoe, sec.BoxSection.of(box), offset, _params(shoe, args.seed, box), second=args.second,
+    result = ex.drop(shoe, sec.BoxSection.of(box), offset, _params(shoe, args.seed, box), second=args.second,
                       trace=True)
     which = "second" if args.second else "first"
     return _report(args, shoe, result, f"drop {which} shoe at {offset * 1000:.0f} mm "
-                                       f"({'ok' if sec.drop_succeeded(result) else 'failed'})")
+                                       f"({'ok' if ex.drop_succeeded(result) else 'failed'})")

@@ -1,7 +1,9 @@
 """`cell tree show NAME|PATH [--format ascii|dot|svg]`: validate a tree file and render it.
 
 Loading validates the whole file first (see trees.loader); a broken file prints every problem
-with file and line and exits 2, so nothing is ever built from a bad file.
+with file and line and exits 2, so nothing is ever built from a bad file. The ascii rendering
+starts with the tree's parameters and every skill a tree may name (skills/registry.py), marking
+those this tree uses.
 """
 
 from __future__ import annotations
@@ -10,8 +12,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from skills.registry import SKILLS
 from trees.builder import build_tree
-from trees.loader import TreeFileError, available_trees, load_tree
+from trees.loader import NodeSpec, TreeFileError, TreeSpec, available_trees, load_tree
+from trees.registry import default_registry
 from trees.render import FORMATS, render
 
 
@@ -42,13 +46,42 @@ def show_tree(args: argparse.Namespace) -> int:
     text = render(build_tree(spec), args.format)
     if args.format == "ascii":
         params = ", ".join(f"{k}={v}" for k, v in spec.params.to_json().items())
-        text = f"# {spec.shoe_type}: {spec.path}\n# params: {params}\n{text}"
+        text = f"# {spec.shoe_type}: {spec.path}\n# params: {params}\n{skills_header(spec)}{text}"
     if args.output is not None:
         args.output.write_text(text)
         print(f"wrote {args.output}")
     else:
         sys.stdout.write(text if text.endswith("\n") else text + "\n")
     return 0
+
+
+def skills_used(spec: TreeSpec) -> set[str]:
+    """The skills the tree's skill leaves name, through its subtrees and the Python subtrees it uses."""
+    used: set[str] = set()
+    factories = default_registry().subtrees
+
+    def walk(node: NodeSpec) -> None:
+        if node.ref is not None:
+            if node.ref in spec.subtrees:
+                walk(spec.subtrees[node.ref])
+            elif node.ref in factories:
+                used.update(factories[node.ref].skills)
+            return
+        if node.kind == "skill":
+            used.add(str(node.args["skill"]))
+        for child in node.children:
+            walk(child)
+
+    walk(spec.root)
+    return used
+
+
+def skills_header(spec: TreeSpec) -> str:
+    """One comment line per registered skill: ``*`` where this tree uses it, its stage, kind and what it does."""
+    used = skills_used(spec)
+    lines = ["# skills (skills/registry.py; * = named by this tree):"]
+    lines += [f"#  {'*' if name in used else ' '} {s.describe()}" for name, s in SKILLS.items()]
+    return "\n".join(lines) + "\n"
 
 
 def list_trees(args: argparse.Namespace) -> int:

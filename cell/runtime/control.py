@@ -134,7 +134,7 @@ class CellControlServer:
         self._queue.put(None)
         self._thread.join(timeout=5.0)
         if self._publisher is not None:
-            self._publisher.undeclare()
+            self._publisher.undeclare()  # type: ignore[no-untyped-call]
             self._publisher = None
 
     def __enter__(self) -> Self:
@@ -162,7 +162,7 @@ class CellControlServer:
                 if isinstance(item, Transition) or current != last_sent or now - last_time >= self.period_s:
                     self._publish(item if isinstance(item, Transition) else None)
                     last_sent, last_time = current, now
-            except Exception:  # noqa: BLE001 - the server keeps serving whatever one item did
+            except Exception:
                 log.exception("cell control: handling %r failed", item)
                 if isinstance(item, zenoh.Query):
                     send_reply(item, refusal("internal controller error; see the controller's log"))

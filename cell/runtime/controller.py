@@ -29,13 +29,22 @@ import time
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import IO, Any, Protocol
 
 import py_trees
 
 from behaviours.world_model import StepRecord
+from cell.runtime.contracts import Station
 from cell.runtime.packml import WAIT_STATES, CellStateMachine, Command, Severity, State, Transition
-from cell.runtime.pairs import PAIR_TIMEOUT_S, PairHooks, pack_pair, pick_combo, simulated_shoe
+from cell.runtime.pairs import (
+    PAIR_TIMEOUT_S,
+    PairHooks,
+    PairRecorder,
+    pack_pair,
+    pick_combo,
+    simulated_box,
+    simulated_shoe,
+)
 from cell.runtime.production_log import Outcome, ProductionLog
 from hal.interfaces import CommandRefusedError, DeviceError
 from hal.messages import NEEDS_RESET, ArmMode, GripperCommand
@@ -64,6 +73,20 @@ STOP_DETAIL_WAIT_S = 1.0
 """How long the runtime waits for the arm's answer to the motion a stop cut short (to name the cause)."""
 
 
+class RuntimeRecorder(PairRecorder, Protocol):
+    """A pair recorder that the runtime also tells when a pair starts and how it ended (cell.tools.record.Recorder)."""
+
+    def start_pair(self, index: int) -> object: ...
+
+    def summary(self, summary: dict[str, Any]) -> object: ...
+
+
+class PairFaults(Protocol):
+    """Fault injection as the runtime tells it of each pair (cell.faults.FaultInjector)."""
+
+    def begin_pair(self, index: int, resume: bool = False) -> None: ...
+
+
 @dataclass
 class _Cycle:
     """One pair across its attempts: a hold or suspend interrupts an attempt, unhold/unsuspend resumes it."""
@@ -83,11 +106,11 @@ class _Cycle:
 class CellRuntime:
     """Runs ``pairs`` pairs on ``station`` with tree ``spec`` under ``machine`` (see module docstring)."""
 
-    def __init__(self, station: Any, spec: TreeSpec, machine: CellStateMachine | None = None, *,
-                 log: ProductionLog | None = None, auto: bool = True, recorder: Any = None, quiet: bool = False,
-                 out: Any = None, pair_timeout_s: float = PAIR_TIMEOUT_S,
+    def __init__(self, station: Station, spec: TreeSpec, machine: CellStateMachine | None = None, *,
+                 log: ProductionLog | None = None, auto: bool = True, recorder: RuntimeRecorder | None = None,
+                 quiet: bool = False, out: IO[str] | None = None, pair_timeout_s: float = PAIR_TIMEOUT_S,
                  on_summary: Callable[[dict[str, Any]], None] | None = None,
-                 wait_timeout_s: float | None = None, faults: Any = None, exit_on_stop: bool = False,
+                 wait_timeout_s: float | None = None, faults: PairFaults | None = None, exit_on_stop: bool = False,
                  tree_loader: Callable[[str], TreeSpec] = load_tree, orders: int | None = 1) -> None:
         self.station = station
         self.faults = faults  # a cell.faults.FaultInjector attached to the station, told of each pair
@@ -252,7 +275,7 @@ class CellRuntime:
 
     def _reset_arm(self) -> str | None:
         """Clear a protective or emergency stop or a fault of the arm; the reason if it cannot be."""
-        arm = _device_arm(self.station)
+        arm = self.station.arm
         try:
             self._await_fresh_arm_state()
             mode = arm.read_state().mode
@@ -290,16 +313,13 @@ class CellRuntime:
         process started. Returns None once halted, else what the arm last reported. A missing arm
         reports nothing and cannot move on our command: None (the fault that took it says so).
         """
-        arm = _device_arm(self.station)
-        if arm is None:
-            return None
+        arm = self.station.arm
         deadline = time.monotonic() + ARM_HALT_WAIT_S
         last = "no state"
         while True:
             try:
                 arm.stop()
-                since = getattr(arm, "read_state_since", None)
-                state = arm.read_state() if since is None else since(time.time(), 0.5)
+                state = arm.read_state_since(time.time(), 0.5)
             except DeviceError as exc:
                 if not self.station.health.missing_devices():
                     last = f"arm state unavailable: {exc}"
@@ -379,7 +399,7 @@ class CellRuntime:
         The shoe falls where the arm stopped (the simulator's physics decides how it lands) and the
         resumed tree perceives and re-plans from that, rather than carrying a shoe it cannot see.
         """
-        gripper = self.station.skills.gripper
+        gripper = self.station.gripper
         if gripper.read_state().holding:
             gripper.command(GripperCommand(close=False), timeout=10.0)
 
@@ -433,26 +453,22 @@ class CellRuntime:
         return f"cannot run the pair: {reason}", self._severity(reason, moving=False)
 
     def _await_fresh_arm_state(self) -> None:
-        """Wait (at most FRESH_STATE_WAIT_S) for an arm state sampled from now on, where the arm streams it."""
-        arm = _device_arm(self.station)
-        since = getattr(arm, "read_state_since", None)
-        if since is None or not getattr(arm, "device_present", lambda: False)():
-            return  # read directly (always current), or missing: the health check says so
+        """Wait (at most FRESH_STATE_WAIT_S) for an arm state sampled from now on (a streamed state may lag)."""
+        arm = self.station.arm
+        if not arm.device_present():
+            return  # missing: the health check says so
         try:
-            since(time.time(), FRESH_STATE_WAIT_S)
+            arm.read_state_since(time.time(), FRESH_STATE_WAIT_S)
         except DeviceError:
             pass  # no fresh sample: the health check reads what there is and reports it
 
     def _stop_detail(self) -> str | None:
         """What the arm said when it cut the last motion short (e.g. its watchdog), if it says."""
-        arm = _device_arm(self.station)
-        if arm is None:
-            return None
+        arm = self.station.arm
         deadline = time.monotonic() + STOP_DETAIL_WAIT_S
-        while getattr(arm, "is_executing", False) and time.monotonic() < deadline:
+        while arm.is_executing and time.monotonic() < deadline:
             time.sleep(0.005)  # the reply to the motion the stop cut short is on its way
-        detail = getattr(arm, "last_stop_detail", None)
-        return str(detail) if detail else None
+        return arm.last_stop_detail or None
 
     # ------------------------------------------------------------------------------ the cycle's record
 
@@ -498,11 +514,7 @@ class CellRuntime:
             self.on_summary(summary)
 
     def _box_name(self) -> str:
-        control = self.station.control
-        if control is not None and hasattr(control, "info"):
-            return str(control.info().get("box") or "unknown")
-        world = getattr(self.station, "world", None)
-        return str(world.box_model.name) if world is not None else "unknown"
+        return simulated_box(self.station) or "unknown"
 
     def _log_step(self, cycle: _Cycle, record: StepRecord) -> None:
         assert self.log is not None and cycle.cycle_id is not None
@@ -555,14 +567,5 @@ def _missing_in(reason: str) -> set[str]:
     marker = "device missing:"
     if marker not in reason:
         return set()
-    names = reason.split(marker, 1)[1].split(";")[0].split("(")[0]
+    names = reason.split(marker, 1)[1].split(";", maxsplit=1)[0].split("(", maxsplit=1)[0]
     return {n.strip() for n in names.split(",") if n.strip()}
-
-
-def _device_arm(station: Any) -> Any:
-    """The arm device the station moves (a zenoh client or the simulated arm), for its stop detail."""
-    arm = getattr(station, "arm", None)
-    if arm is None:
-        sim = getattr(station, "station", None)
-        arm = getattr(sim, "arm", None)
-    return arm

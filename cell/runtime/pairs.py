@@ -12,17 +12,25 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import IO, TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import py_trees
 
 from behaviours import decisions
-from behaviours.world_model import PackProgress, StepRecord, install_services
+from behaviours.perceive import PerceptionSource
+from behaviours.world_model import PackParams, PackProgress, StepRecord, install_services
+from cell.runtime.contracts import RunningSkill, SkillRunner, Station
+from domain.perceived import Perception
 from hal.interfaces import DeviceError
+from skills.plan import MotionPlan
+from skills.registry import SKILLS
 from skills.results import MotionInterrupted
 from trees.builder import build_tree
 from trees.loader import TreeSpec
+
+if TYPE_CHECKING:
+    from hal.sim.world import CellWorld
 
 Status = py_trees.common.Status
 PAIR_TIMEOUT_S = 600.0
@@ -35,12 +43,8 @@ PERCEIVE_WAIT_S = 0.02
 IDLE_TICK_S = 0.001
 """Between ticks when no skill is running (a leaf waiting on something else)."""
 
-PRE_PLACEMENT = "pre-placement"
-PLACEMENT = "placement"
-STAGES = {decisions.PUSH: PRE_PLACEMENT, decisions.TOPPLE_SIDE: PRE_PLACEMENT, decisions.TOPPLE_TOP: PRE_PLACEMENT,
-          decisions.PLACE_FIRST: PLACEMENT, decisions.PLACE_SECOND: PLACEMENT, decisions.CONTACT_PLACE: PLACEMENT,
-          decisions.GO_HOME: "finish"}
-"""Stage of the paper's planner each skill belongs to (for the progress a person reads)."""
+STAGES: dict[str, str] = {name: str(spec.stage) for name, spec in SKILLS.items()}
+"""Stage of the paper's planner each skill belongs to (skills.registry; for the progress a person reads)."""
 
 
 @dataclass
@@ -57,27 +61,40 @@ class PairHooks:
     step: Callable[[StepRecord], None] | None = None
 
 
-def simulated_shoe(station: Any) -> str | None:
-    """The shoe type a simulated station holds (its sim control's info, or the in-process world); None on a
-    real station, which packs whatever is fed."""
+class PairRecorder(Protocol):
+    """What the pair loop hands a recorder (:class:`cell.tools.record.Recorder`) as a pair runs."""
+
+    def tree(self, root: py_trees.behaviour.Behaviour, label: str) -> object: ...
+
+    def section(self, world: CellWorld, label: str) -> object: ...
+
+
+def simulated_shoe(station: Station) -> str | None:
+    """The shoe type a simulated station holds (its world control's info); None on a real station, which
+    packs whatever is fed."""
     control = station.control
-    info = control.info() if control is not None and hasattr(control, "info") else None
-    if info:
-        return str(info["shoe"])
-    world = getattr(station, "world", None)
-    return None if world is None else str(world.shoe_model.name)
+    return None if control is None else str(control.info()["shoe"])
 
 
-def pick_combo(station: Any, combo: str, seed: int) -> str:
+def simulated_box(station: Station) -> str | None:
+    """The box type a simulated station holds (its world control's info); None on a real station."""
+    control = station.control
+    return None if control is None else str(control.info().get("box") or "unknown")
+
+
+def pick_combo(station: Station, combo: str, seed: int) -> str:
+    """``combo``, or for ``random`` one the simulated station can set up, drawn from ``seed``."""
     if combo != "random":
         return combo
+    if station.control is None:
+        raise ValueError("combo 'random' needs a simulated station (a real one packs what it is fed)")
     rng = np.random.default_rng(seed)
     return str(rng.choice(station.control.combos()))
 
 
-def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool = True, *, recorder: Any = None,
-              pair_timeout_s: float = PAIR_TIMEOUT_S, out: Any = None, label: str = "pair", reset: bool = True,
-              hooks: PairHooks | None = None) -> dict[str, Any]:
+def pack_pair(station: Station, spec: TreeSpec, combo: str, seed: int, quiet: bool = True, *,
+              recorder: PairRecorder | None = None, pair_timeout_s: float = PAIR_TIMEOUT_S, out: IO[str] | None = None,
+              label: str = "pair", reset: bool = True, hooks: PairHooks | None = None) -> dict[str, Any]:
     """Reset the world (simulated station), run the tree to its end and return the pair's JSON summary.
 
     ``quiet=False`` prints progress per stage and step to ``out`` (default stdout). On a station
@@ -111,8 +128,8 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
     tree.setup(timeout=py_trees.common.Duration.INFINITE)
     if not quiet:
         print(f"{label}: {spec.shoe_type}, {combo}, seed {seed}", file=out, flush=True)
-    world = getattr(station, "local_world", None)
-    last_episode = getattr(world, "last_result", None)
+    world = station.local_world
+    last_episode = None if world is None else world.last_result
     shown = judged = 0
 
     def report_steps() -> None:
@@ -134,8 +151,8 @@ def pack_pair(station: Any, spec: TreeSpec, combo: str, seed: int, quiet: bool =
                       f"robot {step.robot_time_s:5.1f} s{shoe}  {step.message}".rstrip(), file=out, flush=True)
             if recorder is not None:
                 recorder.tree(root, f"{step.skill}: {step.result}")
-                episode = getattr(world, "last_result", None)
-                if episode is not None and episode is not last_episode:
+                episode = None if world is None else world.last_result
+                if world is not None and episode is not None and episode is not last_episode:
                     recorder.section(world, step.skill)
                     last_episode = episode
         shown = len(progress.steps)
@@ -205,7 +222,7 @@ class _PairWork:
     perception under way ends, at most TICK_WAIT_S or PERCEIVE_WAIT_S; IDLE_TICK_S when neither runs.
     """
 
-    def __init__(self, skills: Any, perception: Any) -> None:
+    def __init__(self, skills: SkillRunner, perception: PerceptionSource) -> None:
         self.skills = _StartedSkills(skills)
         self.perception = _TimedPerception(perception)
 
@@ -220,36 +237,37 @@ class _PairWork:
 class _StartedSkills:
     """The station's skill backend, remembering the execution it started last (while it runs)."""
 
-    def __init__(self, skills: Any) -> None:
+    def __init__(self, skills: SkillRunner) -> None:
         self._skills = skills
-        self._last: Any = None
+        self._last: RunningSkill | None = None
 
-    def start(self, plan: Any) -> Any:
+    def plan(self, step: decisions.Step, perception: Perception, params: PackParams) -> MotionPlan:
+        return self._skills.plan(step, perception, params)
+
+    def start(self, plan: MotionPlan) -> RunningSkill:
         execution = self._skills.start(plan)
         self._last = execution
         return execution
 
+    def home(self, speed_scale: float = 0.5, tolerance: float = 1e-3, *,
+             interrupted: Callable[[], str | None] | None = None) -> float:
+        return self._skills.home(speed_scale, tolerance, interrupted=interrupted)
+
     @property
-    def running(self) -> Any:
+    def running(self) -> RunningSkill | None:
         """The last started execution while it runs and can be waited for, else None."""
         execution = self._last
-        if execution is None or not callable(getattr(execution, "wait", None)) \
-                or not getattr(execution, "running", False):
-            return None
-        return execution
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._skills, name)
+        return execution if execution is not None and execution.running else None
 
 
 class _TimedPerception:
     """The perception source, with an event for the call under way (it runs on the Perceive leaf's worker)."""
 
-    def __init__(self, source: Any) -> None:
+    def __init__(self, source: PerceptionSource) -> None:
         self._source = source
         self._under_way: threading.Event | None = None
 
-    def perceive(self) -> Any:
+    def perceive(self) -> Perception:
         done = self._under_way = threading.Event()
         try:
             return self._source.perceive()
@@ -264,11 +282,8 @@ class _TimedPerception:
         done.wait(timeout)
         return True
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._source, name)
 
-
-def _print_pair(summary: dict[str, Any], out: Any) -> None:
+def _print_pair(summary: dict[str, Any], out: IO[str]) -> None:
     outcome = "packed" if summary["success"] else f"NOT packed: {summary['failure']}"
     print(f"  => {outcome}; {summary['toppling_count']} topples, {summary['retries']} retries, "
           f"robot {summary['robot_time_s']:.1f} s, wall {summary['wall_time_s']:.1f} s", file=out, flush=True)

@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from cell.bench.suites import PAPER_SHOES, combos_for
+from cell.bench.suites import combos_for, paper_shoes
 from cell.runtime.pairs import pack_pair
 from cell.station import DirectStation
+from domain.catalogue import load_shoe
 from domain.perceived import Perception
 from hal.sim.render import Renderer
 from perception.dataset import CocoWriter
@@ -50,10 +51,11 @@ class _RecordingPerception:
         return result
 
 
-def write_packing_frames(out: str | Path, pairs: int, seed: int = 0, shoes: tuple[str, ...] = PAPER_SHOES,
+def write_packing_frames(out: str | Path, pairs: int, seed: int = 0, shoes: tuple[str, ...] | None = None,
                          progress: bool = False) -> tuple[Path, int]:
-    """Pack ``pairs`` pairs (shoe types in turn, random combinations, seeds from ``seed``) and write every
-    perceived frame; returns the annotation file and the number of frames."""
+    """Pack ``pairs`` pairs (shoe types in turn, default the catalogue's ``paper_shoes``; random combinations,
+    seeds from ``seed``) and write every perceived frame; returns the annotation file and the number of frames."""
+    shoes = paper_shoes() if shoes is None else shoes
     if pairs <= 0:
         raise ValueError(f"pairs: need at least one, got {pairs}")
     renderer = Renderer(seed=seed)
@@ -66,7 +68,7 @@ def write_packing_frames(out: str | Path, pairs: int, seed: int = 0, shoes: tupl
         shoe = shoes[i % len(shoes)]
         combos = combos_for(shoe)
         combo = combos[int(rng.integers(len(combos)))]
-        station = DirectStation.create(shoe, shoe, seed=seed + i, noise_m=PERCEPTION_NOISE_M)
+        station = DirectStation.create(shoe, load_shoe(shoe).default_box, seed=seed + i, noise_m=PERCEPTION_NOISE_M)
         recording = _RecordingPerception(station.perception, station, renderer, writer)
         station.perception = recording
         try:

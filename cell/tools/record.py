@@ -14,15 +14,19 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 import py_trees
 from numpy.typing import NDArray
 
+from behaviours.perceive import FrameReader, PerceptionSource
 from domain.perceived import Perception
 from hal.messages import CameraIntrinsics, RgbdFrame
+
+if TYPE_CHECKING:
+    from hal.sim.world import CellWorld
 
 KEYPOINT_COLOURS = ((230, 40, 40), (40, 90, 230), (240, 210, 30), (220, 40, 220), (30, 210, 230))
 BOX_COLOUR = (40, 200, 60)
@@ -90,10 +94,10 @@ class Recorder:
                         + py_trees.display.ascii_tree(root, show_status=True), encoding="utf-8")
         return path
 
-    def section(self, world: Any, label: str) -> Path | None:
+    def section(self, world: CellWorld, label: str) -> Path | None:
         """A picture of the world's last section episode, if it kept a trace (else None)."""
-        result = getattr(world, "last_result", None)
-        if result is None or not getattr(result, "trace", ()):
+        result = world.last_result
+        if result is None or not result.trace:
             return None
         from hal.sim.pictures import save_strip
 
@@ -114,7 +118,8 @@ class RecordingPerception:
     captured for the picture.
     """
 
-    def __init__(self, source: Any, camera: Any, recorder: Recorder, world_T_camera: NDArray[np.float64],
+    def __init__(self, source: PerceptionSource, camera: FrameReader, recorder: Recorder,
+                 world_T_camera: NDArray[np.float64],
                  capture_timeout_s: float = 5.0) -> None:
         self.source = source
         self.camera = camera
@@ -126,7 +131,7 @@ class RecordingPerception:
         tee = self.camera if isinstance(self.camera, FrameTee) else None
         if tee is not None:
             tee.last_frame = None
-        perception: Perception = self.source.perceive()
+        perception = self.source.perceive()
         frame = tee.last_frame if tee is not None else None
         if frame is None:
             frame = self.camera.read(timeout=self.capture_timeout_s)
@@ -137,7 +142,7 @@ class RecordingPerception:
 class FrameTee:
     """A camera wrapper that remembers the last frame read (so the recorder draws on the perceived frame)."""
 
-    def __init__(self, camera: Any) -> None:
+    def __init__(self, camera: FrameReader) -> None:
         self.camera = camera
         self.last_frame: RgbdFrame | None = None
 
@@ -145,5 +150,3 @@ class FrameTee:
         self.last_frame = self.camera.read(timeout=timeout)
         return self.last_frame
 
-    def info(self) -> Any:
-        return self.camera.info()

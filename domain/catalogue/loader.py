@@ -1,24 +1,34 @@
-"""Load and validate shoe and box type files.
+"""Load and validate shoe and box type files, and the catalogue's index.
 
 A shoe or box type is one YAML file under ``shoes/`` or ``boxes/`` beside this module (or any path
-given explicitly). Every key is documented in docs/simulator.md. Loading validates everything and
-raises :class:`CatalogueError` naming the file, the key and the problem, so a typo in a new type's
-file is found when it is loaded, not as strange physics later.
+given explicitly): its physics, its appearance (what the simulated camera draws) and its nominal size
+(what synthetic training scenes draw). ``catalogue.yaml`` names the type commands use when none is
+given; the paper's types (what the bench measures) are those of the paper's tables
+(domain/paper_tables.json). So no code names a type. Every key is documented in
+docs/simulator.md. Loading validates everything and raises :class:`CatalogueError` naming the file,
+the key and the problem, so a typo in a new type's file is found when it is loaded, not as strange
+physics or a wrongly drawn shoe later.
 """
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cache, cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
+from domain.catalogue.appearance import HEELS, TOES, Rgb, ShoeAppearance
 from domain.scene import ShoeSize, ShoeState
 
 CATALOGUE_DIR = Path(__file__).resolve().parent
+INDEX_FILE = CATALOGUE_DIR / "catalogue.yaml"
+NOMINAL_LENGTH_TOLERANCE = 0.02
+"""How far (fraction) ``nominal_size_mm``'s length may be from ``length_mm``: synthetic scenes scale the
+nominal size, and a nominal length off the modelled shoe's would train perception on another shoe."""
 STATES = tuple(str(s) for s in ShoeState)
 
 Polygon = tuple[tuple[float, float], ...]
@@ -64,6 +74,8 @@ class ShoeModel:
     length: float
     mass: float
     default_box: str
+    """A catalogue box name, or the path of a box file (the shoe file's ``default_box`` resolved
+    against the shoe file's folder)."""
     stable_states: frozenset[str]
     sole: tuple[Polygon, ...]
     upper: tuple[Polygon, ...]
@@ -76,6 +88,12 @@ class ShoeModel:
     upper_compliance: MaterialSpread
     contact_offset: float
     placement_error: float
+    appearance: ShoeAppearance
+    """What the simulated camera draws (the file's ``appearance:``)."""
+    nominal_size: ShoeSize
+    """Length, width and height (m) synthetic training scenes draw the type at (the file's
+    ``nominal_size_mm``): the whole shoe's envelope, collar and heel counter included, which the
+    section's extents (:attr:`size`, the silhouette that acts in roll) leave out."""
     description: str = ""
     mid_height_fraction: float = 0.75
     """Height (along Z) of the section at mid-length as a fraction of the envelope's: where the other
@@ -90,7 +108,7 @@ class ShoeModel:
     @cached_property
     def com(self) -> tuple[float, float]:
         """Centre of mass (y, z) in shoe coordinates, m."""
-        sole_c, sole_a = _union_centroid(self.sole)
+        sole_c, _ = _union_centroid(self.sole)
         upper_c, upper_a = _union_centroid(self.upper)
         f = self.sole_mass_fraction
         c = f * sole_c + (1.0 - f) * upper_c if upper_a > 0 else sole_c
@@ -148,8 +166,56 @@ def _resolve(name_or_path: str | Path, kind: str) -> Path:
         path = CATALOGUE_DIR / kind / f"{text}.yaml"
     if not path.is_file():
         known = shoe_names() if kind == "shoes" else box_names()
-        raise CatalogueError(path, "(file)", f"no such {kind[:-1]} file; catalogue names: {', '.join(known)}")
+        what = "shoe" if kind == "shoes" else "box"
+        raise CatalogueError(path, "(file)", f"no such {what} file; catalogue names: {', '.join(known)}")
     return path
+
+
+@dataclass(frozen=True)
+class CatalogueIndex:
+    """The catalogue's index (``catalogue.yaml``): what commands use when no shoe type is named."""
+
+    file: str
+    default_shoe: str
+    """The type ``cell run``, ``cell devices --sim`` and the bench use when none is given."""
+
+
+def load_index(path: str | Path = INDEX_FILE) -> CatalogueIndex:
+    """Read and validate the catalogue's index; the type it names must be a catalogue shoe file."""
+    path = Path(path)
+    if not path.is_file():
+        raise CatalogueError(path, "(file)", "no catalogue index file")
+    r = _Reader(path, _read(path))
+    r.check_keys({"default_shoe"})
+    known = shoe_names()
+    default = r.text("default_shoe")
+    if default not in known:
+        raise r.fail("default_shoe", f"no shoe type '{default}' in the catalogue (known: {', '.join(known)})")
+    return CatalogueIndex(str(path), default)
+
+
+@cache
+def _shipped_index() -> CatalogueIndex:
+    return load_index(INDEX_FILE)
+
+
+def default_shoe() -> str:
+    """The shoe type commands use when none is given (``default_shoe`` of ``catalogue.yaml``)."""
+    return _shipped_index().default_shoe
+
+
+@cache
+def paper_shoes() -> tuple[str, ...]:
+    """The paper's shoe types in the paper's order (the ``shoes`` table of domain/paper_tables.json): what
+    the bench measures and synthetic training scenes draw. Each must be a catalogue shoe file."""
+    from domain import paper
+
+    names = tuple(paper.table("shoes"))
+    for name in names:
+        if name not in shoe_names():
+            raise CatalogueError(CATALOGUE_DIR / "shoes" / f"{name}.yaml", "(file)",
+                                 f"the paper's type '{name}' (domain/{paper.TABLES_FILE}) has no catalogue shoe file")
+    return names
 
 
 def _read(path: Path) -> dict[str, Any]:
@@ -182,10 +248,15 @@ class _Reader:
         return CatalogueError(self.path, self.key(name), problem)
 
     def check_keys(self, required: set[str], optional: set[str] = frozenset()) -> None:  # type: ignore[assignment]
+        """Unknown keys first (a misspelt key is also a missing one: name the typo, not its effect), with
+        the closest allowed key as a hint; then missing keys."""
+        allowed = sorted(required | set(optional))
+        for name in sorted(str(k) for k in self.data if k not in allowed):
+            close = difflib.get_close_matches(name, allowed, n=1, cutoff=0.6)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise self.fail(name, f"unknown key{hint} (allowed: {', '.join(allowed)})")
         for name in sorted(required - set(self.data)):
             raise self.fail(name, "missing")
-        for name in sorted(set(self.data) - required - set(optional)):
-            raise self.fail(name, f"unknown key (allowed: {', '.join(sorted(required | set(optional)))})")
 
     def sub(self, name: str) -> _Reader:
         value = self.data.get(name)
@@ -207,6 +278,33 @@ class _Reader:
             raise self.fail(name, "must be a non-empty string")
         return value
 
+    def choice(self, name: str, choices: tuple[str, ...]) -> str:
+        value = self.data.get(name)
+        if value not in choices:
+            raise self.fail(name, f"must be one of {', '.join(choices)}, got {value!r}")
+        return str(value)
+
+    def flag(self, name: str, default: bool) -> bool:
+        value = self.data.get(name, default)
+        if not isinstance(value, bool):
+            raise self.fail(name, f"must be true or false, got {value!r}")
+        return value
+
+    def numbers(self, name: str, count: int, lo: float, hi: float, what: str) -> tuple[float, ...]:
+        """A list of ``count`` numbers (``count`` 0: any non-empty length), each in [lo, hi]."""
+        value = self.data.get(name)
+        if (not isinstance(value, list) or (len(value) != count if count else not value)
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+            raise self.fail(name, f"must be {what}, got {value!r}")
+        for v in value:
+            if not lo <= float(v) <= hi:
+                raise self.fail(name, f"every value must be in [{lo}, {hi}], got {v}")
+        return tuple(float(v) for v in value)
+
+    def rgb(self, name: str) -> Rgb:
+        r, g, b = self.numbers(name, 3, 0, 255, "[red, green, blue], each 0..255")
+        return (r, g, b)
+
     def spread(self, name: str, lo: float, hi: float) -> MaterialSpread:
         value = self.data.get(name)
         if (not isinstance(value, list) or len(value) != 2
@@ -218,6 +316,46 @@ class _Reader:
         if sd < 0:
             raise self.fail(name, f"sd must be >= 0, got {sd}")
         return MaterialSpread(mean, sd, lo, hi)
+
+    def appearance(self, name: str) -> ShoeAppearance:
+        """The ``appearance:`` mapping (docs/simulator.md): colours, drawn shapes, the inside/outside cue."""
+        a = self.sub(name)
+        a.check_keys({"colours_rgb", "toe", "heel", "sole_band", "side_cue"},
+                     {"heel_post", "tread", "collar_opening", "laces", "straps"})
+        colours = a.sub("colours_rgb")
+        colours.check_keys({"upper", "sole", "lining"})
+        cue = a.sub("side_cue")
+        cue.check_keys({"inside_arch_rise", "inside_shade"}, {"outside_mark_rgb"})
+        if ("collar_opening" in a.data) == ("straps" in a.data):
+            raise a.fail("collar_opening", "give exactly one of collar_opening (a closed upper) and straps "
+                                           "(an open upper held by straps)")
+        opening = None
+        if "collar_opening" in a.data:
+            c, hl, hw = a.numbers("collar_opening", 3, 0.0, 1.0,
+                                  "[centre, half length, half width] as fractions of length and width")
+            opening = (c, hl, hw)
+        straps = a.numbers("straps", 0, 0.0, 0.94, "a non-empty list of strap positions, fractions of the "
+                                                  "length from the heel") if "straps" in a.data else ()
+        if a.flag("heel_post", False) and a.data.get("heel") != "raised":
+            raise a.fail("heel_post", "a heel post holds up a raised heel seat: it needs heel: raised")
+        if straps and "laces" in a.data:
+            raise a.fail("laces", "laces need a closed upper (collar_opening), not straps")
+        return ShoeAppearance(
+            upper=colours.rgb("upper"), sole=colours.rgb("sole"), lining=colours.rgb("lining"),
+            toe=a.choice("toe", TOES), heel=a.choice("heel", HEELS), heel_post=a.flag("heel_post", False),
+            sole_band=a.number("sole_band", 0.02, 0.6), tread=a.flag("tread", True), collar_opening=opening,
+            laces=a.flag("laces", False), straps=straps,
+            inside_arch_rise=cue.number("inside_arch_rise", 0.0, 0.6),
+            inside_shade=cue.number("inside_shade", 0.3, 1.2),
+            outside_mark=cue.rgb("outside_mark_rgb") if "outside_mark_rgb" in cue.data else None)
+
+    def nominal_size(self, name: str, length: float) -> ShoeSize:
+        """``nominal_size_mm: [length, width, height]``, the length within NOMINAL_LENGTH_TOLERANCE of ``length``."""
+        lm, wm, hm = self.numbers(name, 3, 20, 1000, "[length, width, height] in mm, each in [20, 1000]")
+        if abs(lm / 1000.0 - length) > NOMINAL_LENGTH_TOLERANCE * length:
+            raise self.fail(name, f"length {lm} mm must be within {100 * NOMINAL_LENGTH_TOLERANCE:.0f} % of "
+                                  f"length_mm ({length * 1000:g} mm)")
+        return ShoeSize(lm / 1000.0, wm / 1000.0, hm / 1000.0)
 
     def polygons(self, name: str) -> tuple[Polygon, ...]:
         value = self.data.get(name)
@@ -243,11 +381,11 @@ class _Reader:
 
 
 def load_shoe(name_or_path: str | Path) -> ShoeModel:
-    """Load a shoe type by catalogue name (``sports``) or file path; raises CatalogueError if invalid."""
+    """Load a shoe type by catalogue name or file path; raises CatalogueError if invalid."""
     path = _resolve(name_or_path, "shoes")
     r = _Reader(path, _read(path))
-    r.check_keys({"name", "length_mm", "mass_g", "default_box", "stable_states", "section", "material",
-                  "handling"}, {"description"})
+    r.check_keys({"name", "length_mm", "mass_g", "default_box", "stable_states", "nominal_size_mm", "appearance",
+                  "section", "material", "handling"}, {"description"})
     name = r.text("name")
     states = r.data["stable_states"]
     if not isinstance(states, list) or not states or any(s not in STATES for s in states):
@@ -255,8 +393,12 @@ def load_shoe(name_or_path: str | Path) -> ShoeModel:
     if "side" not in states:
         raise r.fail("stable_states", "every shoe needs a stable side state (the packed state)")
     default_box = r.text("default_box")
-    if default_box not in box_names() and not Path(default_box).is_file():
-        raise r.fail("default_box", f"no box type '{default_box}' (known: {', '.join(box_names())})")
+    if default_box not in box_names():  # else a box file, relative to this shoe file's folder
+        box_file = Path(default_box) if Path(default_box).is_absolute() else path.parent / default_box
+        if not box_file.is_file():
+            raise r.fail("default_box", f"no box type '{default_box}' (catalogue names: {', '.join(box_names())}; "
+                                        f"nor a file {box_file})")
+        default_box = str(box_file)
 
     sec = r.sub("section")
     sec.check_keys({"sole_mm", "upper_mm", "sole_mass_fraction"}, {"corner_radius_mm", "mid_height_fraction"})
@@ -269,8 +411,11 @@ def load_shoe(name_or_path: str | Path) -> ShoeModel:
     hand = r.sub("handling")
     hand.check_keys({"contact_offset_mm", "placement_error_mm"})
 
+    length = r.number("length_mm", 50, 500) / 1000.0
+    nominal_size = r.nominal_size("nominal_size_mm", length)
+    appearance = r.appearance("appearance")
     model = ShoeModel(
-        name=name, file=str(path), length=r.number("length_mm", 50, 500) / 1000.0,
+        name=name, file=str(path), length=length,
         mass=r.number("mass_g", 20, 3000) / 1000.0, default_box=default_box, stable_states=frozenset(states),
         sole=sole, upper=upper, sole_mass_fraction=sec.number("sole_mass_fraction", 0.0, 1.0),
         corner_radius=sec.number("corner_radius_mm", 0.0, 20.0) / 1000.0 if "corner_radius_mm" in sec.data else 0.002,
@@ -280,6 +425,7 @@ def load_shoe(name_or_path: str | Path) -> ShoeModel:
         upper_compliance=mupper.spread("compliance", 0.0, 0.95),
         contact_offset=hand.number("contact_offset_mm", 0.0, 60.0) / 1000.0,
         placement_error=hand.number("placement_error_mm", 0.0, 30.0) / 1000.0,
+        appearance=appearance, nominal_size=nominal_size,
         description=str(r.data.get("description", "")),
         mid_height_fraction=sec.number("mid_height_fraction", 0.2, 1.0) if "mid_height_fraction" in sec.data else 0.75)
     hull = np.array(model.outline)

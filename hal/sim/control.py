@@ -219,11 +219,13 @@ class SimWorldClient(ZenohDevice):
         self._require_connected()
         payload = json.dumps({"schema": RESET_SCHEMA, "combo": combo, "seed": int(seed)}).encode()
         fields = self._call(reset_key(self.keys), payload, max(self.timeout, 10.0))
-        return _field(fields, "world", reset_key(self.keys))
+        world: dict[str, Any] = _field(fields, "world", reset_key(self.keys))
+        return world
 
     def dump(self) -> dict[str, Any]:
         """The simulator's ground truth now (DESIGN.md ``final``: box, shoes, checks)."""
-        return _field(self._world(), "world", world_key(self.keys))
+        world: dict[str, Any] = _field(self._world(), "world", world_key(self.keys))
+        return world
 
     def snapshot(self) -> SceneSnapshot:
         """The full scene now (for ground-truth perception)."""

@@ -21,13 +21,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hal.interfaces import (
-    Arm,
+    ARM_STOP_CAUSES,
     Camera,
     CommandRefusedError,
     DeviceAlreadyConnectedError,
     DeviceError,
     DeviceNotConnectedError,
     Gripper,
+    SupervisedArm,
+    WatchdogArm,
 )
 from hal.messages import (
     NEEDS_RESET,
@@ -114,7 +116,7 @@ class MotionRecord:
     stop_requested_at: float | None  # sim time of the stop request, if any
 
 
-class SimArm(_SimConnection, Arm):
+class SimArm(_SimConnection, SupervisedArm, WatchdogArm):
     """A UR5e that executes joint trajectories in simulated time.
 
     ``execute`` blocks the caller until the motion ends; ``stop``, ``protective_stop`` and
@@ -180,6 +182,10 @@ class SimArm(_SimConnection, Arm):
         with self._lock:
             return JointState(tuple(self._q), tuple(self._qd), self._mode, self.clock.now())
 
+    def read_state_since(self, wall_s: float, timeout: float | None = None) -> JointState:
+        """The state now: read directly, it is never older than the call (no stream to lag behind)."""
+        return self.read_state()
+
     @property
     def mode(self) -> ArmMode:
         with self._lock:
@@ -199,8 +205,14 @@ class SimArm(_SimConnection, Arm):
 
     @property
     def is_executing(self) -> bool:
-        """An execute is under way (same as ``is_moving``; the name the cell runtime asks for)."""
+        """An execute is under way (same as ``is_moving``; the name SupervisedArm declares)."""
         return self._busy
+
+    @property
+    def last_stop_cause(self) -> str | None:
+        """The last motion's outcome when the arm itself cut it short (ARM_STOP_CAUSES), else None."""
+        record = self.last_motion
+        return record.outcome if record is not None and record.outcome in ARM_STOP_CAUSES else None
 
     @property
     def last_stop_detail(self) -> str | None:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from hal.interfaces import CommandRefusedError, DeviceError
+from hal.interfaces import CommandRefusedError, Device, DeviceError
 from hal.messages import ArmMode, GripperCommand, GripperState, MessageError, RgbdFrame, parse_payload
 from hal.transport.clients import DEFAULT_TIMEOUT, ZenohDevice
 from hal.transport.keys import ARM, CAMERA, GRIPPER, KeySpace
@@ -76,8 +76,10 @@ class DeviceServing:
         self.devices: dict[str, Any] = {}
         self.others: list[Any] = []
         for server in servers.servers:
-            name = getattr(server, "device", None)
-            (self.devices.__setitem__(name, server) if name in (ARM, GRIPPER, CAMERA) else self.others.append(server))
+            if isinstance(server, (ArmServer, GripperServer, CameraServer)):
+                self.devices[server.device] = server
+            else:
+                self.others.append(server)
 
     def stop(self, names: tuple[str, ...]) -> None:
         with self._lock:
@@ -171,7 +173,8 @@ class FaultActuator:
                 clock.sleep(gripper.settle_s)
                 self.delivered.append("gripper_no_close")
                 return GripperState(closed=False, holding=False, stamp=clock.now())
-            return command(cmd, timeout)
+            state: GripperState = command(cmd, timeout)
+            return state
 
         def faulty_read(timeout: float | None = None) -> RgbdFrame:
             with self._lock:
@@ -183,7 +186,7 @@ class FaultActuator:
             if fault == "camera_stall":  # the capture hangs: the caller waits its whole timeout, then gives up
                 time.sleep(STALL_S if timeout is None else min(timeout, STALL_S))
                 raise DeviceError(f"no frame within {timeout} s: the camera stalled (camera_stall)")
-            frame = read(timeout)
+            frame: RgbdFrame = read(timeout)
             if fault == "camera_black":
                 return RgbdFrame(np.zeros_like(frame.color), np.zeros_like(frame.depth), frame.intrinsics,
                                  frame.stamp, frame.seq)
@@ -254,7 +257,7 @@ class FaultActuator:
             if ARM in names:
                 _from_thread(sim.arm.stop, lambda: sim.arm.stop_requested)
         else:
-            devices = [getattr(sim, n) for n in names]
+            devices = [_device(sim, n) for n in names]
             _from_thread(lambda: [d.close() for d in devices], lambda: not any(d.is_connected for d in devices))
 
     def revive(self) -> None:
@@ -267,13 +270,19 @@ class FaultActuator:
             self.serving.restart(names)
         else:
             for name in names:
-                device = getattr(self.sim, name)
+                device = _device(self.sim, name)
                 if not device.is_connected:
                     device.connect()
 
     def reset_arm(self) -> None:
         """What the operator does at the arm after a protective or emergency stop (its reset button)."""
         self.sim.arm.reset()
+
+
+def _device(sim: Any, name: str) -> Device:
+    """The simulated station's device called ``name`` (ARM, GRIPPER or CAMERA)."""
+    devices: dict[str, Device] = {ARM: sim.arm, GRIPPER: sim.gripper, CAMERA: sim.camera}
+    return devices[name]
 
 
 def _from_thread(action: Callable[[], Any], done: Callable[[], bool], timeout: float = 2.0) -> None:
@@ -296,6 +305,23 @@ class _TriggerClock:
         self._clock, self._at, self._fire, self._paced = clock, at, fire, paced
         self._fired = False
 
+    @property
+    def time_scale(self) -> float:
+        return float(self._clock.time_scale)
+
+    @property
+    def is_virtual(self) -> bool:
+        return bool(self._clock.is_virtual)
+
+    def now(self) -> float:
+        return float(self._clock.now())
+
+    def real_seconds(self, sim_seconds: float) -> float:
+        return float(self._clock.real_seconds(sim_seconds))
+
+    def sleep(self, dt: float) -> None:
+        self.sleep_until(self.now() + dt)
+
     def sleep_until(self, t: float) -> None:
         if not self._fired and t >= self._at:
             self._fired = True
@@ -305,9 +331,6 @@ class _TriggerClock:
             if ahead > 0:
                 time.sleep(ahead)
         self._clock.sleep_until(t)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._clock, name)
 
 
 # ------------------------------------------------------------------------------------ over zenoh

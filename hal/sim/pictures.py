@@ -7,17 +7,18 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.patches import Polygon as PolygonPatch
 
-from domain.catalogue import ShoeModel  # noqa: E402
-from hal.sim.section import FINGER_LENGTH, NEST_SCALE, SectionPose, SectionResult, TraceFrame  # noqa: E402
+from domain.catalogue import ShoeModel
+from hal.sim.section import FINGER_LENGTH, NEST_SCALE, SectionPose, SectionResult, TraceFrame
 
 SOLE_COLOUR, UPPER_COLOUR, FIRST_COLOUR = "#5b4636", "#d9a066", "#8fb3d9"
 
 
-def _draw_shoe(ax: plt.Axes, shoe: ShoeModel, pose: SectionPose, upper_colour: str, scale: float = 1.0) -> None:
+def _draw_shoe(ax: Axes, shoe: ShoeModel, pose: SectionPose, upper_colour: str, scale: float = 1.0) -> None:
     for polys, colour in ((shoe.upper, upper_colour), (shoe.sole, SOLE_COLOUR)):
         for poly in polys:
             pts = pose.transform(np.array(poly) * [1.0, scale]) * 1000
@@ -26,10 +27,10 @@ def _draw_shoe(ax: plt.Axes, shoe: ShoeModel, pose: SectionPose, upper_colour: s
     ax.plot(com[0], com[1], "k+", ms=5)
     z = np.array(pose.z_axis) * 25
     o = np.array([pose.y, pose.z]) * 1000
-    ax.annotate("", o + z, o, arrowprops={"arrowstyle": "->", "color": "crimson", "lw": 1.0})
+    ax.annotate("", tuple(o + z), tuple(o), arrowprops={"arrowstyle": "->", "color": "crimson", "lw": 1.0})
 
 
-def _draw_frame(ax: plt.Axes, shoe: ShoeModel, frame: TraceFrame, result: SectionResult) -> None:
+def _draw_frame(ax: Axes, shoe: ShoeModel, frame: TraceFrame, result: SectionResult) -> None:
     ax.axhspan(-15, 0, color="#bbbbbb")
     if result.box is not None:
         w, h, t = (v * 1000 for v in (result.box.width, result.box.height, result.box.wall))
@@ -100,7 +101,7 @@ def _save_gif(shoe: ShoeModel, result: SectionResult, out: Path, xlim: tuple[flo
         ax.set_ylim(*ylim)
         fig.suptitle(title or shoe.name, fontsize=8)
         fig.canvas.draw()
-        images.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()))
+        images.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()))  # type: ignore[attr-defined]
         plt.close(fig)
     out.parent.mkdir(parents=True, exist_ok=True)
     images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / 30), loop=0)

@@ -8,10 +8,16 @@ composited through a z-buffer with back-face culling. That is enough for the cue
 
 - top state: the upper's outline with the collar opening (dark, deeper in depth), laces or straps;
 - side state: the profile; the medial (inside) face shows the arch (sole colour rising into the
-  upper, the face cut away under the arch), the lateral (outside) face is flatter. For high heels
-  both profiles have the same big arch and only a faint shade tells them apart (as in the paper);
+  upper, the face cut away under the arch), the lateral (outside) face is flatter and may carry a
+  mark. For a raised heel both profiles have the same big arch and only a faint shade can tell them
+  apart (as in the paper);
 - bottom state: the sole with tread;
 - the open box with wall thickness and its floor lower in depth.
+
+What a shoe type looks like is catalogue data (:class:`domain.catalogue.ShoeAppearance`, the shoe
+file's ``appearance:``), found by the snapshot's type name: the models given to the :class:`Renderer`
+first, then the catalogue's file of that name. A type found in neither is an error naming the file
+looked for, never drawn as another type.
 
 Depth is the optical-frame z in mm (what a D415 reports), with relative and absolute noise, dropped
 pixels at depth edges and random holes (0 = no reading). Labels (pixel keypoints, visibility)
@@ -25,12 +31,14 @@ touches the table, and its labels are computed from the lifted pose.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from domain.catalogue import CatalogueError, ShoeAppearance, ShoeModel, load_shoe
 from domain.scene import (
     SceneSnapshot,
     ShoeInScene,
@@ -77,33 +85,10 @@ class _Facet:
     pattern_axis: NDArray[np.float64] | None = None  # world direction the pattern lines run across
 
 
-@dataclass(frozen=True)
-class ShoeStyle:
-    """How a shoe type looks: colours and shape fractions of its outline and profile."""
+STRAP_WIDTH = 0.06
+"""Width of one strap of an open upper, fraction of the shoe length."""
+LACES_COLOR: Color = (235.0, 235.0, 235.0)
 
-    upper: Color
-    sole: Color
-    lining: Color
-    opening: tuple[float, float, float]  # centre u, half length (fraction of L), half width (fraction of W)
-    laces: bool
-    high_heel: bool
-    straps: bool
-    arch: float  # how far (fraction of H) the medial sole rises under the arch
-    medial_shade: float  # brightness factor of the medial face (1 = same as lateral)
-    accent: Color | None = None  # lateral mark (logo stripe, trim, buckle); None = plain lateral face
-
-
-STYLES: dict[str, ShoeStyle] = {
-    "sports": ShoeStyle((200, 60, 50), (235, 235, 230), (40, 40, 45), (0.20, 0.11, 0.30), True, False, False,
-                        0.30, 0.92, (245, 245, 240)),
-    "leather": ShoeStyle((90, 55, 30), (45, 35, 30), (150, 110, 80), (0.20, 0.10, 0.28), False, False, False,
-                         0.28, 0.92, (165, 120, 70)),
-    "high_heel": ShoeStyle((20, 20, 25), (120, 30, 30), (200, 170, 150), (0.30, 0.25, 0.32), False, True, False,
-                           0.0, 0.80),
-    "sandal": ShoeStyle((150, 110, 70), (60, 50, 40), (205, 180, 140), (0.45, 0.40, 0.40), False, False, True,
-                        0.22, 0.92, (215, 190, 60)),
-}
-DEFAULT_STYLE = STYLES["sports"]
 
 # Top outline half-widths (fraction of W/2) of the lateral and medial edge along u = (x + L/2) / L.
 _U = np.array([0.0, 0.02, 0.06, 0.14, 0.30, 0.50, 0.68, 0.80, 0.90, 0.96, 0.99, 1.0])
@@ -116,13 +101,13 @@ _PROFILE_Z = np.array([0.08, 0.65, 0.94, 0.80, 1.0, 0.82, 0.62, 0.48, 0.38, 0.22
 _HEEL_PROFILE_Z = np.array([0.70, 0.90, 1.0, 0.95, 1.0, 0.75, 0.50, 0.38, 0.30, 0.18, 0.04])
 
 
-def _outline(style: ShoeStyle, length: float, width: float, sign: float, scale: float = 1.0,
+def _outline(style: ShoeAppearance, length: float, width: float, sign: float, scale: float = 1.0,
              u_range: tuple[float, float] = (0.0, 1.0), n: int = 24) -> NDArray[np.float64]:
     """Top outline in the shoe XY plane (N x 2). ``sign`` = +1 when the lateral edge is at +Y."""
     u = np.linspace(u_range[0], u_range[1], n)
     lat = np.interp(u, _U, _LATERAL) * width / 2 * scale
     med = np.interp(u, _U, _MEDIAL) * width / 2 * scale
-    if style.high_heel:  # narrower, pointed toe
+    if style.pointed_toe:  # narrower, tapering over the front quarter
         taper = np.clip((1.0 - u) / 0.25, 0.3, 1.0)
         lat, med = lat * 0.9 * np.where(u > 0.75, taper, 1.0), med * 0.9 * np.where(u > 0.75, taper, 1.0)
     x = (u - 0.5) * length
@@ -131,7 +116,7 @@ def _outline(style: ShoeStyle, length: float, width: float, sign: float, scale: 
     return np.concatenate([lateral, medial])
 
 
-def _flank(style: ShoeStyle, length: float, width: float, sign: float, lateral: bool, inner_scale: float,
+def _flank(style: ShoeAppearance, length: float, width: float, sign: float, lateral: bool, inner_scale: float,
            u_range: tuple[float, float] = (0.12, 0.88), n: int = 14) -> NDArray[np.float64]:
     """Band (N x 2, shoe XY) between one edge of the outline and the same edge scaled by ``inner_scale``."""
     outer = _outline(style, length, width, sign, 1.0, u_range, n)
@@ -149,25 +134,25 @@ def _ellipse(cx: float, cy: float, ax: float, ay: float, n: int = 16) -> NDArray
     return np.stack([cx + ax * np.cos(t), cy + ay * np.sin(t)], axis=1)
 
 
-def _profile(style: ShoeStyle, length: float, height: float, medial: bool) -> tuple[
+def _profile(style: ShoeAppearance, length: float, height: float, medial: bool) -> tuple[
         NDArray[np.float64], list[NDArray[np.float64]]]:
     """Side profile (N x 2 in the shoe XZ plane) and the sole polygons drawn on it."""
     u = np.linspace(0.0, 1.0, 22)
-    z_top = np.interp(u, _PROFILE_U, _HEEL_PROFILE_Z if style.high_heel else _PROFILE_Z) * height
-    if style.high_heel:
-        # sole line: rises from the forefoot to the heel seat, stiletto at the back
+    z_top = np.interp(u, _PROFILE_U, _HEEL_PROFILE_Z if style.raised_heel else _PROFILE_Z) * height
+    if style.raised_heel:
+        # sole line: rises from the forefoot to the heel seat
         z_bot = np.interp(u, [0.0, 0.12, 0.35, 0.62, 1.0], [0.55, 0.55, 0.30, 0.0, 0.0]) * height
-        arch_bump = 0.03 if medial else 0.0
+        arch_bump = 0.03 + style.inside_arch_rise if medial else 0.0
         z_bot = z_bot + arch_bump * height * np.exp(-((u - 0.45) / 0.12) ** 2)
         z_top = np.maximum(z_top, z_bot + 0.12 * height)
     else:
-        rise = style.arch if medial else 0.03
+        rise = style.inside_arch_rise if medial else 0.03
         z_bot = rise * height * np.exp(-((u - 0.45) / (0.14 if medial else 0.11)) ** 2)
     x = (u - 0.5) * length
     upper = np.concatenate([np.stack([x, z_top], 1), np.stack([x, z_bot], 1)[::-1]])
-    band = 0.14 if style.high_heel else (0.18 if style.straps else 0.24)
+    band = style.sole_band
     soles = [np.concatenate([np.stack([x, z_bot + band * height], 1), np.stack([x, z_bot], 1)[::-1]])]
-    if style.high_heel:  # stiletto post
+    if style.heel_post:  # stiletto post under the heel seat
         post_x = np.array([0.0, 0.05, 0.04, 0.01]) * length - length / 2 + 0.02 * length
         soles.append(np.stack([post_x, np.array([0.0, 0.0, 0.56, 0.56]) * height], 1))
     return upper, soles
@@ -177,16 +162,16 @@ def _scale(c: Color, f: float) -> Color:
     return (min(255.0, c[0] * f), min(255.0, c[1] * f), min(255.0, c[2] * f))
 
 
-def shoe_facets(shoe: ShoeInScene, owner: int) -> list[_Facet]:
-    """The planar facets of a shoe in world coordinates (upper, opening, sole, both profiles)."""
-    style = STYLES.get(shoe.shoe_type, DEFAULT_STYLE)
+def shoe_facets(shoe: ShoeInScene, owner: int, style: ShoeAppearance) -> list[_Facet]:
+    """The planar facets of a shoe drawn with ``style`` in world coordinates (upper, opening, sole, profiles)."""
     length, width, height = shoe.size.length, shoe.size.width, shoe.size.height
     sign = shoe.handedness.outside_sign  # lateral face along +Y for a left shoe
     rot = np.array(shoe.pose.rotation)
     pos = np.array(shoe.pose.position)
 
     def world(local: NDArray[np.float64]) -> NDArray[np.float64]:
-        return local @ rot.T + pos
+        placed: NDArray[np.float64] = local @ rot.T + pos
+        return placed
 
     def at_z(xy: NDArray[np.float64], z: float) -> NDArray[np.float64]:
         return world(np.column_stack([xy, np.full(len(xy), z)]))
@@ -198,56 +183,56 @@ def shoe_facets(shoe: ShoeInScene, owner: int) -> list[_Facet]:
     x_axis, up, down = rot[:, 0], rot[:, 2], -rot[:, 2]
     # --- upper seen from above (normal +Z): rim, instep, opening, laces/straps
     outline = _outline(style, length, width, sign)
-    if style.straps:
+    if style.collar_opening is None:  # an open upper: footbed, lining, straps
         facets.append(_Facet(at_z(outline, 0.22 * height), up, style.sole, owner))
         facets.append(_Facet(at_z(_outline(style, length, width, sign, 0.85), 0.26 * height), up, style.lining,
                              owner))
-        for u0 in (0.30, 0.62, 0.76):
-            strap = _outline(style, length, width, sign, 1.0, (u0, u0 + 0.06), 6)
+        for u0 in style.straps:
+            strap = _outline(style, length, width, sign, 1.0, (u0, u0 + STRAP_WIDTH), 6)
             facets.append(_Facet(at_z(strap, 0.7 * height), up, style.upper, owner))
     else:
         facets.append(_Facet(at_z(outline, 0.45 * height), up, _scale(style.upper, 0.85), owner))
         instep = _outline(style, length, width, sign, 0.72, (0.05, 0.86), 16)
         facets.append(_Facet(at_z(instep, 0.78 * height), up, style.upper, owner))
-        cu, hl, hw = style.opening
+        cu, hl, hw = style.collar_opening
         opening = _ellipse((cu - 0.5) * length, 0.0, hl * length, hw * width)
         facets.append(_Facet(at_z(opening, 0.85 * height), up, style.lining, owner))
         if style.laces:
             lace = np.array([[-0.17, -0.12], [0.20, -0.10], [0.20, 0.10], [-0.17, 0.12]]) * [length, width]
-            facets.append(_Facet(at_z(lace, 0.86 * height), up, (235, 235, 235), owner, "laces", x_axis))
+            facets.append(_Facet(at_z(lace, 0.86 * height), up, LACES_COLOR, owner, "laces", x_axis))
     # --- the flanks seen from above (both side faces as the outline's edges): lateral with its mark,
     # medial darker and, where the arch is cut out, the sole showing under it
-    rim_z = (0.22 if style.straps else 0.45) * height + 0.002
-    inner_scale = 0.85 if style.straps else 0.72
+    rim_z = (0.22 if style.open_upper else 0.45) * height + 0.002
+    inner_scale = 0.85 if style.open_upper else 0.72
     for lateral in (True, False):
         band = _flank(style, length, width, sign, lateral, inner_scale)
         if lateral:
-            tone = _mix(style.upper, style.accent, 0.6) if style.accent else _scale(style.upper, 0.9)
+            tone = _mix(style.upper, style.outside_mark, 0.6) if style.outside_mark else _scale(style.upper, 0.9)
         else:
-            tone = _scale(style.upper, 0.85 * style.medial_shade)
+            tone = _scale(style.upper, 0.85 * style.inside_shade)
         facets.append(_Facet(at_z(band, rim_z), up, tone, owner))
-        if not lateral and style.arch > 0:
+        if not lateral and style.inside_arch_rise > 0:
             arch = _flank(style, length, width, sign, False, 0.9, (0.32, 0.58), 8)
             facets.append(_Facet(at_z(arch, rim_z + 0.001), up, style.sole, owner))
     # --- sole (normal -Z): outline with tread
-    facets.append(_Facet(at_z(outline, 0.0), down, style.sole, owner, "tread", x_axis))
+    facets.append(_Facet(at_z(outline, 0.0), down, style.sole, owner, "tread" if style.tread else "", x_axis))
     heel_block = _outline(style, length, width, sign, 0.8, (0.03, 0.25), 8)
     facets.append(_Facet(at_z(heel_block, -0.002), down, _scale(style.sole, 0.8), owner))
     # --- the two side profiles, normals +Y and -Y
     for face_sign in (1.0, -1.0):
         medial = face_sign != sign
         upper, soles = _profile(style, length, height, medial)
-        shade = style.medial_shade if medial else 1.0
+        shade = style.inside_shade if medial else 1.0
         y = face_sign * width / 2 * 0.92
         side = face_sign * rot[:, 1]
         facets.append(_Facet(at_y(upper, y), side, _scale(style.upper, shade), owner))
         for sole in soles:
             facets.append(_Facet(at_y(sole, y + face_sign * 0.001), side, _scale(style.sole, shade), owner))
-        if style.accent is not None and not medial:  # lateral logo stripe / trim / buckle
+        if style.outside_mark is not None and not medial:  # lateral logo stripe / trim / buckle
             mark = np.array([[-0.12, 0.30], [0.18, 0.62], [0.26, 0.62], [-0.02, 0.30]]) * [length, height]
-            facets.append(_Facet(at_y(mark, y + face_sign * 0.0015), side, style.accent, owner))
-        if not style.straps:  # collar notch where the opening meets the top line
-            cu, hl, _ = style.opening
+            facets.append(_Facet(at_y(mark, y + face_sign * 0.0015), side, style.outside_mark, owner))
+        if style.collar_opening is not None:  # collar notch where the opening meets the top line
+            cu, hl, _ = style.collar_opening
             notch = np.array([[(cu - hl - 0.5) * length, 0.90 * height], [(cu + hl - 0.5) * length, 0.96 * height],
                               [(cu + hl - 0.5) * length, 1.0 * height], [(cu - hl - 0.5) * length, 0.96 * height]])
             facets.append(_Facet(at_y(notch, y + face_sign * 0.002), side, style.lining, owner))
@@ -307,11 +292,15 @@ class Renderer:
     """Draws :class:`SceneSnapshot` values as the D415 above the table would see them.
 
     ``seed`` drives texture, lighting and noise (each call draws new noise from the same stream);
-    ``noise=False`` gives clean images and exact depth (for tests).
+    ``noise=False`` gives clean images and exact depth (for tests). ``shoes``: the models of the types it
+    may draw that are not catalogue files of their name (a type loaded from its own file); any other type
+    is looked up in the catalogue by name when first drawn (:meth:`appearance_of`).
     """
 
     def __init__(self, intrinsics: CameraIntrinsics = D415_COLOR_640x480,
-                 world_T_camera: NDArray[np.float64] | None = None, seed: int = 0, noise: bool = True) -> None:
+                 world_T_camera: NDArray[np.float64] | None = None, seed: int = 0, noise: bool = True,
+                 shoes: Iterable[ShoeModel] = ()) -> None:
+        self._appearances: dict[str, ShoeAppearance] = {m.name: m.appearance for m in shoes}
         self.intrinsics = intrinsics
         self.world_T_camera = default_camera_pose() if world_T_camera is None else np.asarray(world_T_camera, float)
         self.noise = noise
@@ -330,9 +319,27 @@ class Renderer:
         self._hole_noise = bank_rng.random((2, intrinsics.height, intrinsics.width)).astype(np.float32)
         self.light = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
 
+    def appearance_of(self, shoe_type: str) -> ShoeAppearance:
+        """How ``shoe_type`` is drawn: a model given to the renderer, else the catalogue's file of that name.
+
+        Raises :class:`CatalogueError` naming the file looked for (or the key at fault in it) when the
+        type is in neither: a shoe is never drawn as another type.
+        """
+        found = self._appearances.get(shoe_type)
+        if found is None:
+            try:
+                found = load_shoe(shoe_type).appearance
+            except CatalogueError as exc:
+                raise CatalogueError(exc.file, exc.key, f"{exc.problem} (the camera cannot draw shoe type "
+                                     f"{shoe_type!r}: give its model to the renderer, Renderer(shoes=[model]))"
+                                     ) from exc
+            self._appearances[shoe_type] = found
+        return found
+
     # ------------------------------------------------------------------ geometry helpers
     def to_camera(self, points_world: NDArray[np.float64]) -> NDArray[np.float64]:
-        return (np.asarray(points_world) - self._cam_t) @ self._cam_R
+        points: NDArray[np.float64] = (np.asarray(points_world) - self._cam_t) @ self._cam_R
+        return points
 
     def project(self, points_world: NDArray[np.float64]) -> NDArray[np.float64]:
         """Pixel coordinates (N x 2) of world points."""
@@ -391,7 +398,7 @@ class Renderer:
         shoes = [rest_on_table(s, snapshot.table_z) for s in snapshot.shoes]
         facets = box_facets(snapshot, rng)
         for i, shoe in enumerate(shoes):
-            facets.extend(shoe_facets(shoe, i + 1))
+            facets.extend(shoe_facets(shoe, i + 1, self.appearance_of(shoe.shoe_type)))
         for f in facets:
             self._draw_facet(f, color, zbuf, owner)
 

@@ -12,6 +12,11 @@ force-limited joints from a kinematic target body, which is how the soft gripper
 enters: when the shoe resists harder than the finger force, the finger gives way instead of
 pushing through. Outcomes come only from this physics; randomness only from the sampled
 :class:`SectionParams` (see :func:`sample_params`).
+
+This module is physics only: bodies, the episode, contact, settling and the rest-state rule. What
+path the finger is driven along comes from above: CellWorld projects the commanded TCP path
+(:mod:`hal.sim.world`), the bench's experiments build theirs from the domain's geometry and motions
+(:mod:`cell.bench.experiments`). No motion parameter of a skill is repeated here.
 """
 
 from __future__ import annotations
@@ -25,9 +30,10 @@ from typing import Any
 import numpy as np
 import pymunk
 from numpy.typing import NDArray
+from pymunk._chipmunk import lib as _chipmunk  # pymunk==7.4.0 is pinned: its C step is used directly (_CP_STEP)
 
 from domain.catalogue import BoxModel, ShoeModel
-from domain.scene import Handedness, ShoeState, VisibleSide, keypoints_in_shoe_frame
+from domain.scene import Handedness, ShoeState, VisibleSide
 
 GRAVITY = 9.81
 DT = 1.0 / 300.0
@@ -39,11 +45,10 @@ DEFAULT_FINGER_FORCE = 12.0
 FINGER_STIFFNESS = 400.0
 """Bending stiffness (N/m) of the closed soft fingers at the tip: the TCP path pressed 5 mm into a
 shoe pushes with 2 N, a 2 cm lag pulls with 8 N (up to the buckling force)."""
-DEFAULT_L_GRIPPER = 0.20
-"""Rotation radius L_gripper of eqs 9-12s: flange to fingertip, the TCP offset skills/ uses (m)."""
 TABLE_ELASTICITY = 1.0
 """Restitution factor of the table and the box floor: 1.0 = the shoe file's restitution is the one against
-them (0.5 halved it and left no bounce in a contact drop, the paper's sports/leather failure)."""
+them (0.5 halved it and left no bounce in a contact drop, the failure the paper saw with its springy and
+stiff types)."""
 FINGER_FRICTION = 0.7
 """Friction factor of the silicone fingertip (pymunk multiplies it with the contacted material's)."""
 TRACE_PERIOD = 1.0 / 30.0
@@ -139,7 +144,7 @@ def resting_pose(shoe: ShoeModel, state: ShoeState, plus_y_up: bool = True, y: f
     """Where a shoe put down gently in ``state`` comes to rest: from the nominal roll of
     :func:`rest_pose` it rolls (quasi-statically, on its outline) downhill to the nearest local
     minimum of its centre-of-mass height. A shoe whose silhouette leaves it tilted in a state (a
-    sports shoe's tapering upper: 96 deg on its side) rests at that tilt, as the settled physics and
+    tapering upper: 96 deg on its side for one paper type) rests at that tilt, as the settled physics and
     a camera would see it; a state the file has unstable rolls on to the next stable one."""
     roll = _resting_roll(shoe, rest_pose(shoe, state, plus_y_up).roll)
     pts = SectionPose(0.0, 0.0, roll).transform(np.array(shoe.outline))
@@ -361,20 +366,11 @@ class _FingerSpring:
         self.spring.stiffness = self.stiffness if stretch * self.stiffness <= self.force else self.force / stretch
 
 
-def _raw_step() -> Callable[[Any, float], None] | None:
-    """The bare chipmunk step, or None if pymunk's internals are not where 7.4 keeps them. pymunk's
-    ``Space.step`` adds Python bookkeeping for callbacks and deferred adds/removes that an episode
-    never uses (a third of its time). Call it as ``raw(space._space, dt)`` and never keep the
-    handle: an extra reference lets the space's shapes be freed before the space (a crash in
-    pymunk's space destructor)."""
-    try:
-        from pymunk._chipmunk import lib
-    except ImportError:
-        return None
-    return getattr(lib, "cpSpaceStep", None)
-
-
-_CP_STEP = _raw_step()
+_CP_STEP: Callable[[Any, float], None] = _chipmunk.cpSpaceStep
+"""Chipmunk's bare step. pymunk's ``Space.step`` adds Python bookkeeping for callbacks and deferred
+adds/removes that an episode never uses (a third of its time). Call it as ``_CP_STEP(space._space, dt)``
+and never keep the space's handle: an extra reference lets the space's shapes be freed before the
+space (a crash in pymunk's space destructor)."""
 
 
 def _pose(body: pymunk.Body) -> SectionPose:
@@ -402,21 +398,20 @@ def run_episode(shoe: ShoeModel, start: SectionPose, params: SectionParams, *,
     body = _shoe_body(space, shoe, start, params)
     first_body = _shoe_body(space, shoe, first, params, first=True) if first is not None else None
     space.damping = DAMPING
-    raw_step = _CP_STEP if hasattr(space, "_space") else None
     target = finger_body = spring = None
     if finger is not None:
         target, finger_body, spring = _finger(space, finger, params)
 
     path_time = finger.duration if finger is not None else 0.0
-    n_path = int(math.ceil(path_time / DT))
+    n_path = math.ceil(path_time / DT)
     velocities: list[tuple[float, float, float]] = []
     if finger is not None:
         # The kinematic target integrates its velocity exactly, so the velocities that carry it from
         # sample to sample are known in advance; pymunk is told only when they change (they are
         # piecewise constant along straight moves): attribute writes are the loop's Python cost.
-        ys, zs, phis = finger.at(np.arange(0, n_path + 1) * DT)
-        vy, vz, w = (np.round(np.diff(a) / DT, 9) for a in (ys, zs, phis))
-        velocities = list(zip(vy.tolist(), vz.tolist(), w.tolist(), strict=True))
+        ys, zs, phis = finger.at(np.arange(0, n_path + 1, dtype=np.float64) * DT)
+        vy, vz, spin = (np.round(np.diff(a) / DT, 9) for a in (ys, zs, phis))
+        velocities = list(zip(vy.tolist(), vz.tolist(), spin.tolist(), strict=True))
     last_velocity: tuple[float, float, float] | None = None
     frames: list[TraceFrame] = []
     next_frame = 0.0
@@ -442,10 +437,10 @@ def run_episode(shoe: ShoeModel, start: SectionPose, params: SectionParams, *,
         if trace and t >= next_frame:
             frames.append(_frame(t, body, first_body, finger_body if target is not None else None))
             next_frame += TRACE_PERIOD
-        if raw_step is None or step == 0 or step == n_path:
+        if step == 0 or step == n_path:
             space.step(DT)  # pymunk's own step after adds and removes: it validates and releases them
         else:
-            raw_step(space._space, DT)
+            _CP_STEP(space._space, DT)
         step += 1
         t = step * DT
         if step % 6 == 0 and t > path_time:
@@ -490,184 +485,17 @@ def _placement(shoe: ShoeModel, pose: SectionPose, box: BoxSection | None) -> st
     return "on_edge"
 
 
-# ------------------------------------------------------------------------------- nominal motions
-# The section projections of the TCP paths skills/ commands (skills/push.py, skills/topple.py with
-# skills/toppling.gripper_arc, skills/contact_place.py, skills/place.py), with their default
-# parameters (skills/params.py). scripts/calibrate_sim.py checks the arc against skills' own code.
-
-
-@dataclass(frozen=True)
-class PushMotion:
-    """skills.params.PushParams: the vertical fingertip starts ``clearance`` beside the shoe's face at
-    ``height_fraction`` of its height (at least 2 cm), sweeps to ``past_midline`` beyond the midline."""
-
-    clearance: float = 0.035
-    height_fraction: float = 0.85
-    past_midline: float = 0.02
-    approach_height: float = 0.08
-    retreat_height: float = 0.08
-    speed: float = 0.10
-
-
-@dataclass(frozen=True)
-class RotationMotion:
-    """skills.params.ToppleParams for the rotation action: contact point ``contact_inset`` from the
-    paper's (above the toppling edge from the side, the midline from the top) towards the shoe body,
-    ``press_depth`` into its top surface; the shoe is to turn by theta (1 + ``overshoot``) while the
-    tool turns about its flange at ``gripper_length`` (the TCP offset) from the fingertip."""
-
-    contact_inset: float
-    press_depth: float
-    overshoot: float
-    gripper_length: float = 0.20
-    approach_distance: float = 0.06
-    retreat_height: float = 0.08
-    speed: float = 0.10
-
-
-SIDE_ROTATION = RotationMotion(contact_inset=0.025, press_depth=0.005, overshoot=0.3)
-"""skills.params.SIDE_TOPPLE (side -> top)."""
-SLENDER_SIDE_ROTATION = RotationMotion(contact_inset=0.08, press_depth=0.02, overshoot=1.2)
-"""skills.params.SLENDER_SIDE_TOPPLE: what skills/ commands side -> top for a slender section (high heel)."""
-SLENDER_ASPECT = 1.4
-"""skills.params.SLENDER_ASPECT: side-state across / up from which skills/ uses SLENDER_SIDE_ROTATION."""
-TOP_ROTATION = RotationMotion(contact_inset=0.015, press_depth=0.005, overshoot=0.6)
-"""skills.params.TOP_TOPPLE (top -> side)."""
-APPROACH_SPEED = 0.25
-"""Straight approach and retreat moves (skills.cartesian.DEFAULT_TCP_SPEED x speed scale 0.5), m/s."""
-RIM_GAP = 0.004
-"""skills.params.ContactPlaceParams.rim_gap: the held shoe's lowest point above the rim at release."""
-RELEASE_GAP = 0.01
-"""skills.params.PickPlaceParams.release_gap: a placed shoe's lowest point above the box floor at release."""
-
-
-def commanded_side_rotation(shoe: ShoeModel) -> RotationMotion:
-    """The side -> top rotation skills/ commands for ``shoe`` (skills.topple.side_defaults): lying on its
-    side the section is ``height`` across and ``width`` up; a slender one gets SLENDER_SIDE_ROTATION.
-    The paper's experiments (hal.sim.calibration) use SIDE_ROTATION, the paper's primitive, for all."""
-    return SLENDER_SIDE_ROTATION if shoe.height >= SLENDER_ASPECT * shoe.width else SIDE_ROTATION
+# ------------------------------------------------------------------------------ motions in sequence
 
 
 def _hull_at(shoe: ShoeModel, pose: SectionPose) -> NDArray[np.float64]:
     return pose.transform(np.array(shoe.outline))
 
 
-def _rotate(p: NDArray[np.float64], centre: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
-    c, s = math.cos(angle), math.sin(angle)
-    d = p - centre
-    return centre + np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
+def sweeps(shoe: ShoeModel, pose: SectionPose, path: FingerPath, margin: float = 0.003) -> bool:
+    """Does the finger capsule come within ``margin`` of the shoe's section anywhere on ``path``?
 
-
-def toppling_angle(shoe: ShoeModel, state: ShoeState) -> float:
-    """theta of Algorithm 1: atan(H/W) from the side state, atan(W/H) from the top state (W, H of the shoe)."""
-    w, h = shoe.width, shoe.height
-    return math.atan2(h, w) if state is ShoeState.SIDE else math.atan2(w, h)
-
-
-def rotation_angles(shoe: ShoeModel, state: ShoeState, l_gripper: float = DEFAULT_L_GRIPPER,
-                    ) -> tuple[float, float, float, float]:
-    """(theta, alpha, beta, beta_max) of eqs 9-12s for the rotation action from ``state`` (side or top)."""
-    w, h = shoe.width, shoe.height
-    theta = toppling_angle(shoe, state)
-    if state is ShoeState.SIDE:
-        alpha = 2 * math.asin(min(1.0, w * math.sin(theta / 2) / l_gripper))
-        beta = alpha / 2 + theta / 2
-        beta_max = math.acos(max(-1.0, (l_gripper - w) / l_gripper))
-    else:
-        r = math.hypot(w / 2, h)
-        alpha = 2 * math.asin(min(1.0, r * math.sin(theta / 2) / l_gripper))
-        beta = alpha / 2 + theta / 2 - math.atan2(w / 2, h)
-        beta_max = math.acos(max(-1.0, (l_gripper - h) / l_gripper))
-    return theta, alpha, beta, beta_max
-
-
-def _midline_y(shoe: ShoeModel, pose: SectionPose) -> float:
-    """Section y of the shoe's toe-heel midline (shoe y = 0), where perception puts its position."""
-    return float(pose.transform(np.array([[0.0, 0.0]]))[0, 0])
-
-
-def nominal_push_path(shoe: ShoeModel, pose: SectionPose, direction: int, motion: PushMotion = PushMotion(), *,
-                      offset: float = 0.0) -> list[FingerPath]:
-    """skills.push: a vertical fingertip comes down beside the sole-up shoe, sweeps across it towards
-    ``direction`` (+1/-1) to ``past_midline`` beyond its midline, then rises: three motions (descend,
-    push, retreat), each its own episode as CellWorld runs them. ``offset``: placement error (y)."""
-    d = 1.0 if direction > 0 else -1.0
-    hull = _hull_at(shoe, pose)
-    across = float(np.ptp(hull[:, 0]))
-    up = float(np.ptp(hull[:, 1]))
-    mid = _midline_y(shoe, pose) + offset
-    z = max(0.02, motion.height_fraction * up)
-    y0 = mid - d * (across / 2 + motion.clearance)
-    y1 = mid + d * motion.past_midline
-    return [_timed([(y0, z + motion.approach_height, 0.0, APPROACH_SPEED), (y0, z, 0.0, 0.0)]),
-            _timed([(y0, z, 0.0, motion.speed), (y1, z, 0.0, 0.0)]),
-            _timed([(y1, z, 0.0, APPROACH_SPEED), (y1, z + motion.retreat_height, 0.0, 0.0)])]
-
-
-def gripper_arc(contact: NDArray[np.float64], theta: float, length: float) -> tuple[NDArray[np.float64], float, float]:
-    """domain.toppling.gripper_arc in (u, v) (u along the toppling direction, origin at the edge):
-    (flange centre, phi_start, phi_end) of a fingertip that starts on ``contact`` and ends on it turned
-    clockwise by theta about the edge; the centre lies above the chord (the arcs share their chord)."""
-    p0 = np.asarray(contact, dtype=float)
-    p1 = _rotate(p0, np.zeros(2), -theta)
-    chord = p1 - p0
-    half = float(np.linalg.norm(chord)) / 2.0
-    if half > length:
-        raise ValueError("the chord is longer than the gripper's diameter of rotation")
-    n = np.array([-chord[1], chord[0]]) / (2.0 * half)
-    if n[1] < 0:
-        n = -n
-    centre = (p0 + p1) / 2.0 + n * math.sqrt(length ** 2 - half ** 2)
-    phi0 = math.atan2(p0[1] - centre[1], p0[0] - centre[0])
-    phi1 = math.atan2(p1[1] - centre[1], p1[0] - centre[0])
-    if phi1 < phi0:
-        phi1 += 2 * math.pi
-    return centre, phi0, phi1
-
-
-def nominal_rotation_path(shoe: ShoeModel, pose: SectionPose, direction: int, motion: RotationMotion, *,
-                          offset: float = 0.0) -> list[FingerPath]:
-    """skills.topple: the rotation action with gripper interference (Algorithm 1, eqs 9-12s).
-
-    From the side the shoe tips towards ``direction`` about the edge where its sole plane meets the
-    table (the contact is above that edge at the shoe's top, from the top state about the section's
-    edge towards ``direction`` (the contact is above the midline). The fingertip goes onto the contact
-    point (tilted, along its tool axis), turns about the flange on :func:`gripper_arc`, then rises:
-    three motions (onto the contact, the arc, the retreat), each its own episode as CellWorld runs
-    them (the arm stops between motions). ``offset`` shifts the whole path along y (placement error).
-    """
-    d = 1.0 if direction > 0 else -1.0
-    state, _ = classify_roll(pose.roll)
-    hull = _hull_at(shoe, pose)
-    up = float(np.ptp(hull[:, 1]))
-    across = float(np.ptp(hull[:, 0]))
-    if state is ShoeState.SIDE:
-        edge_y = float(pose.y)  # where the sole plane (shoe z = 0) meets the table
-        contact = np.array([-motion.contact_inset, up - motion.press_depth])
-    else:
-        edge_y = _midline_y(shoe, pose) + d * across / 2
-        contact = np.array([-across / 2 - motion.contact_inset, up - motion.press_depth])
-    edge_y += offset
-    theta = toppling_angle(shoe, state) * (1.0 + motion.overshoot)
-    centre, phi0, phi1 = gripper_arc(contact, theta, motion.gripper_length)
-    n = max(8, int(math.ceil((phi1 - phi0) / 0.02)))
-
-    def section(u: float, v: float, phi: float) -> tuple[float, float, float]:
-        # Tool axis (flange -> tip) is (d cos phi, sin phi) in (y, z); FingerPath's phi has axis (sin, -cos).
-        return edge_y + d * u, v, math.atan2(d * math.cos(phi), -math.sin(phi))
-
-    arc = [section(*(centre + motion.gripper_length * np.array([math.cos(p), math.sin(p)])), p)
-           for p in np.linspace(phi0, phi1, n + 1)]
-    y0, z0, a0 = arc[0]
-    approach = (y0 - motion.approach_distance * math.sin(a0), z0 + motion.approach_distance * math.cos(a0), a0)
-    y1, z1, a1 = arc[-1]
-    return [_timed([(*approach, APPROACH_SPEED), (*arc[0], 0.0)]),
-            _timed([(*p, motion.speed) for p in arc[:-1]] + [(*arc[-1], 0.0)]),
-            _timed([(y1, z1, a1, APPROACH_SPEED), (y1, z1 + motion.retreat_height, a1, 0.0)])]
-
-
-def _sweeps(shoe: ShoeModel, pose: SectionPose, path: FingerPath, margin: float = 0.003) -> bool:
-    """Does the finger capsule come within ``margin`` of the shoe's section anywhere on ``path``?"""
+    A motion that does not leaves the shoe be: :func:`run_motions` skips it, as CellWorld does."""
     hull = _hull_at(shoe, pose)
     t = np.linspace(0.0, path.duration, max(2, int(path.duration / 0.01) + 1))
     y, z, phi = path.at(t)
@@ -686,40 +514,9 @@ def _sweeps(shoe: ShoeModel, pose: SectionPose, path: FingerPath, margin: float 
     return False
 
 
-def _timed(points: list[tuple[float, float, float, float]]) -> FingerPath:
-    """(y, z, phi, speed to the next point) waypoints -> a FingerPath (rotation at most 2 rad/s)."""
-    w = np.array([p[:3] for p in points], dtype=float)
-    speed = np.array([p[3] for p in points[:-1]], dtype=float)
-    seg = np.maximum(np.linalg.norm(np.diff(w[:, :2], axis=0), axis=1) / speed, np.abs(np.diff(w[:, 2])) / 2.0)
-    seg = np.maximum(seg, 1e-3)
-    t = np.concatenate(([0.0], np.cumsum(seg)))
-    return FingerPath(t, w[:, 0], w[:, 1], w[:, 2])
-
-
-# ------------------------------------------------------------------------------ episode shortcuts
-
-
 def settle(shoe: ShoeModel, start: SectionPose, params: SectionParams, **kwargs: object) -> SectionResult:
     """Let a shoe go at ``start`` on the table and see where it comes to rest."""
     return run_episode(shoe, start, params, **kwargs)  # type: ignore[arg-type]
-
-
-def topple(shoe: ShoeModel, from_state: ShoeState, params: SectionParams, *, direction: int = 1,
-           plus_y_up: bool = True, offset: float = 0.0, trace: bool = False,
-           handedness: Handedness = Handedness.RIGHT, push: PushMotion = PushMotion(),
-           side: RotationMotion = SIDE_ROTATION, top: RotationMotion = TOP_ROTATION) -> SectionResult:
-    """The toppling primitive skills/ plans for ``from_state`` (push from bottom, rotation otherwise).
-
-    From the side state the tip goes towards the sole: ``direction`` +1 with ``plus_y_up`` (the sole
-    then lies towards +y), -1 otherwise.
-    """
-    pose = resting_pose(shoe, from_state, plus_y_up)
-    if from_state is ShoeState.BOTTOM:
-        paths = nominal_push_path(shoe, pose, direction, push, offset=offset)
-    else:
-        paths = nominal_rotation_path(shoe, pose, direction, side if from_state is ShoeState.SIDE else top,
-                                      offset=offset)
-    return run_motions(shoe, pose, params, paths, trace=trace, handedness=handedness)
 
 
 def run_motions(shoe: ShoeModel, start: SectionPose, params: SectionParams, paths: list[FingerPath], *,
@@ -730,8 +527,8 @@ def run_motions(shoe: ShoeModel, start: SectionPose, params: SectionParams, path
     frames: list[TraceFrame] = []
     elapsed = 0.0
     pose = start
-    for k, path in enumerate(paths):
-        if result is not None and not _sweeps(shoe, pose, path):
+    for path in paths:
+        if result is not None and not sweeps(shoe, pose, path):
             continue  # as CellWorld: a motion whose finger never reaches the shoe leaves it be
         result = run_episode(shoe, pose, params, finger=path, trace=trace, handedness=handedness)
         frames += [replace(f, t=f.t + elapsed) for f in result.trace]
@@ -740,42 +537,3 @@ def run_motions(shoe: ShoeModel, start: SectionPose, params: SectionParams, path
     if result is None:
         raise ValueError("run_motions needs at least one path")
     return replace(result, time=elapsed, trace=tuple(frames))
-
-
-def drop_start(shoe: ShoeModel, box: BoxSection, offset: float, rim_gap: float = RIM_GAP) -> SectionPose:
-    """skills.contact_place: a top-state shoe held ``rim_gap`` over the rim of wall C, its midline
-    (where the gripper holds it) ``offset`` inside the wall's inner face."""
-    pose = rest_pose(shoe, ShoeState.TOP, floor_z=box.height + rim_gap)
-    return SectionPose(pose.y - _midline_y(shoe, pose) - box.width / 2 + offset, pose.z, pose.roll)
-
-
-def trisection_y(box: BoxSection, near_b: bool) -> float:
-    """Section y of the trisection point of P_B P_C (skills.geometry.trisection): wall B at +width/2."""
-    return box.width / 6 if near_b else -box.width / 6
-
-
-def first_shoe_pose(shoe: ShoeModel, box: BoxSection) -> SectionPose:
-    """skills.place.plan_pick_and_place_first: side state, Z = -Y_box, its perceived position (the
-    toe-heel midpoint, domain.scene keypoints) over the trisection point near P_B; lowered to the floor."""
-    pose = resting_pose(shoe, ShoeState.SIDE, plus_y_up=True)
-    mid = keypoints_in_shoe_frame(shoe.size, Handedness.RIGHT)[:2].mean(axis=0)  # toe, heel
-    at = float(pose.transform(np.array([[mid[1], mid[2]]]))[0, 0])
-    return SectionPose(pose.y + trisection_y(box, True) - at, pose.z, pose.roll)
-
-
-def drop(shoe: ShoeModel, box: BoxSection, offset: float, params: SectionParams, *, second: bool = False,
-         trace: bool = False, handedness: Handedness = Handedness.RIGHT,
-         first: SectionPose | None = None) -> SectionResult:
-    """Contact reorientation: release a top-state shoe over the rim of wall C at ``offset`` (m) inwards.
-
-    ``second``: a first shoe lies in the box (at ``first``, default :func:`first_shoe_pose`).
-    """
-    if second and first is None:
-        first = first_shoe_pose(shoe, box)
-    return run_episode(shoe, drop_start(shoe, box, offset), params, box=box, first=first if second else None,
-                       trace=trace, handedness=handedness)
-
-
-def drop_succeeded(result: SectionResult) -> bool:
-    """Contact reorientation worked: in the box, side state, Z pointing away from wall C (towards B)."""
-    return (result.placement == "in_box" and result.state is ShoeState.SIDE and result.z_axis[0] > 0.7)

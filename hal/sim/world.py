@@ -220,7 +220,7 @@ class CellWorld:
         if self._renderer is None:
             from hal.sim.render import Renderer as SceneRenderer
 
-            self._renderer = SceneRenderer(seed=self._seed).render
+            self._renderer = SceneRenderer(seed=self._seed, shoes=(self.shoe_model,)).render
         return self._renderer(self.snapshot())
 
     # ------------------------------------------------------------------------------ grasp and carry
@@ -362,7 +362,7 @@ class CellWorld:
 
     def _first_in_box(self, index: int, frame: tuple[NDArray[np.float64], ...], centre: float,
                       ) -> tuple[int | None, sec.SectionPose | None]:
-        _, x, u = frame
+        _, x, _ = frame
         for j, other in enumerate(self._shoes):
             if j == index or not other.in_box:
                 continue
@@ -396,11 +396,7 @@ class CellWorld:
                 break
         if not hit:
             return
-        yz_tip = np.column_stack([tips @ u, tips[:, 2] - self.table_z])
-        a_u, a_z = axes @ u, axes[:, 2]
-        phi = np.unwrap(np.arctan2(a_u, -a_z))
-        keep = np.concatenate(([True], np.diff(t) > 1e-6))
-        path = sec.FingerPath(t[keep] - t[0], yz_tip[keep, 0], yz_tip[keep, 1], phi[keep])
+        path = section_finger_path(t, poses, u, self.table_z)
         params = sec.sample_params(self.shoe_model, self._rng, self.box_model)
         if "topple_overshoot" in self._faults:
             self._faults.discard("topple_overshoot")
@@ -469,6 +465,26 @@ class CellWorld:
         }
         result["packed"] = all(result.values())
         return result
+
+
+def section_finger_path(t: NDArray[np.float64], poses: NDArray[np.float64], u: NDArray[np.float64],
+                        table_z: float) -> sec.FingerPath:
+    """A commanded TCP path projected into a shoe's section plane: the finger path the physics is driven by.
+
+    ``t`` (s) and ``poses`` (N x 4 x 4, TCP in the world) are the executed samples of one motion;
+    ``u`` is the section's horizontal axis (unit, world), y = tip . u, z = tip height above
+    ``table_z``, and phi the tool axis's tilt in the plane (0 = straight down, as
+    :class:`hal.sim.section.FingerPath` has it). Repeated samples (a trajectory's end held) are dropped.
+    CellWorld drives every contact with it; the bench projects a planner's plan with it
+    (cell.bench.experiments), so both see a commanded path the same way.
+    """
+    t = np.asarray(t, dtype=float)
+    tips = poses[:, :3, 3]
+    axes = poses[:, :3, 2]
+    a_u, a_z = axes @ u, axes[:, 2]
+    phi = np.unwrap(np.arctan2(a_u, -a_z))
+    keep = np.concatenate(([True], np.diff(t) > 1e-6))
+    return sec.FingerPath(t[keep] - t[0], (tips @ u)[keep], tips[keep, 2] - table_z, phi[keep])
 
 
 def _combo_states(combo: str, rng: np.random.Generator) -> list[tuple[ShoeState, VisibleSide | None]]:

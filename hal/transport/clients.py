@@ -19,7 +19,7 @@ from typing import Any
 import zenoh
 
 from hal.interfaces import (
-    Arm,
+    ARM_STOP_CAUSES,
     Camera,
     CommandRefusedError,
     Device,
@@ -28,6 +28,7 @@ from hal.interfaces import (
     DeviceNotConnectedError,
     DeviceUnavailableError,
     Gripper,
+    SupervisedArm,
 )
 from hal.messages import (
     CAPTURE_SCHEMA,
@@ -177,9 +178,8 @@ class ZenohDevice(Device):
         mistaken for the arm's position.
         """
         self._require_present()
-        if state.latest is None:
-            if not state.arrived.wait(self.timeout):
-                raise DeviceUnavailableError(f"no sample on {key} within {self.timeout} s")
+        if state.latest is None and not state.arrived.wait(self.timeout):
+            raise DeviceUnavailableError(f"no sample on {key} within {self.timeout} s")
         assert state.latest is not None
         try:
             obj = json.loads(state.latest)
@@ -229,16 +229,13 @@ class _StateSubscriber:
             return self._newer.wait_for(lambda: self.latest is not None and self.sampled_ns >= wall_ns, timeout)
 
 
-_ARM_STOP_OUTCOMES = frozenset({"protective_stop", "emergency_stop", "fault", "watchdog"})
-"""Reply outcomes of a motion the arm cut short by itself (not a requested stop, not a refusal)."""
-
-
-class ZenohArm(ZenohDevice, Arm):
+class ZenohArm(ZenohDevice, SupervisedArm):
     """The arm of a cell over zenoh. ``execute`` blocks until the device replies (motion ended).
 
     While connected it sends the controller's heartbeat on ``arm/heartbeat`` every
     ``heartbeat_period_s`` (None: no heartbeat), which the arm's watchdog waits for
-    (:mod:`hal.transport.heartbeat`); ``heartbeat`` is that sender once connected.
+    (:mod:`hal.transport.heartbeat`); ``heartbeat_sender`` is that sender once connected (fault
+    injection pauses it to play a stalled controller).
     """
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, timeout: float = DEFAULT_TIMEOUT, *,
@@ -250,19 +247,19 @@ class ZenohArm(ZenohDevice, Arm):
         self._state = _StateSubscriber()
         self._replied: JointState | None = None
         self.heartbeat_period_s = heartbeat_period_s
-        self.heartbeat: HeartbeatSender | None = None
+        self.heartbeat_sender: HeartbeatSender | None = None
         self._executing = 0
         self._stop_detail: str | None = None
 
     def _declare_subscribers(self) -> None:
         self._subscribers.append(self.session.declare_subscriber(self.keys.arm_state, self._state))
         if self.heartbeat_period_s is not None:
-            self.heartbeat = HeartbeatSender(self.session, self.keys, self.heartbeat_period_s).start()
+            self.heartbeat_sender = HeartbeatSender(self.session, self.keys, self.heartbeat_period_s).start()
 
     def close(self) -> None:
-        if self.heartbeat is not None:
-            self.heartbeat.close()
-            self.heartbeat = None
+        if self.heartbeat_sender is not None:
+            self.heartbeat_sender.close()
+            self.heartbeat_sender = None
         super().close()
 
     @property
@@ -321,7 +318,7 @@ class ZenohArm(ZenohDevice, Arm):
             reply = Reply.from_bytes(sample.payload.to_bytes())
             if not reply.ok:
                 error = reply.error or f"{self.keys.arm_execute}: refused without a reason"
-                if reply.fields.get("outcome") in _ARM_STOP_OUTCOMES:
+                if reply.fields.get("outcome") in ARM_STOP_CAUSES:
                     self._stop_detail = f"the arm reports: {error.split(';')[0]}"
                 self._note_refused_state(reply.fields.get("state"))
                 raise CommandRefusedError(error)

@@ -19,7 +19,7 @@ from typing import Any, Self
 
 import zenoh
 
-from hal.interfaces import Arm, Camera, DeviceError, Gripper
+from hal.interfaces import Camera, DeviceError, Gripper, WatchdogArm
 from hal.messages import (
     ArmMode,
     CameraInfo,
@@ -122,11 +122,11 @@ class ArmServer(_DeviceServer):
 
     ``limits`` (default the UR5e's) are checked at the boundary before the arm is asked; pass
     None to leave the checks to the arm alone. Each valid controller heartbeat is handed to the
-    arm's ``heartbeat()`` (its watchdog, if it has one); a malformed one is counted and dropped, so
-    junk on the key never keeps a watchdog fed.
+    arm's ``heartbeat()`` (:class:`hal.interfaces.WatchdogArm`); a malformed one is counted and
+    dropped, so junk on the key never keeps a watchdog fed.
     """
 
-    def __init__(self, session: zenoh.Session, arm: Arm, keys: KeySpace, state_rate_hz: float = 500.0, *,
+    def __init__(self, session: zenoh.Session, arm: WatchdogArm, keys: KeySpace, state_rate_hz: float = 500.0, *,
                  limits: JointLimits | None = UR5E_LIMITS, start_tolerance: float = START_TOLERANCE) -> None:
         super().__init__(session, keys, ARM)
         self.arm = arm
@@ -165,9 +165,7 @@ class ArmServer(_DeviceServer):
                 log.warning("arm/heartbeat: dropped a malformed heartbeat (%s); further ones are counted only", exc)
             return
         self.heartbeats += 1
-        beat = getattr(self.arm, "heartbeat", None)
-        if callable(beat):
-            beat()
+        self.arm.heartbeat()
 
     def _publish_state(self) -> None:
         assert self._publisher is not None
@@ -226,13 +224,12 @@ class ArmServer(_DeviceServer):
                 fields["state"] = after.to_json()
                 if after.mode not in (ArmMode.IDLE, ArmMode.MOVING):
                     fields["outcome"] = after.mode.value
-                motion = getattr(self.arm, "last_motion", None)  # an arm that records why it stopped
-                if getattr(motion, "outcome", None) == "watchdog":
+                if self.arm.last_stop_cause == "watchdog":  # a protective stop, and why
                     fields["outcome"] = "watchdog"
             except DeviceError:
                 pass
             return refusal(str(exc), **fields)
-        except Exception as exc:  # noqa: BLE001 - any arm's bug becomes an error reply, the server lives on
+        except Exception as exc:
             log.exception("arm execute failed")
             return refusal(f"internal device error: {type(exc).__name__}: {exc}", outcome="fault")
         return ok_reply(outcome="completed", state=state.to_json())

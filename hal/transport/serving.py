@@ -52,7 +52,7 @@ class Worker(Generic[T]):
                 return
             try:
                 self._handle(item)  # type: ignore[arg-type]
-            except Exception as exc:  # noqa: BLE001 - keep serving whatever one request did
+            except Exception as exc:
                 log.exception("%s: request failed", self.name)
                 if self._on_error is not None:
                     self._on_error(item, exc)  # type: ignore[arg-type]
@@ -103,7 +103,7 @@ class PeriodicThread:
             try:
                 self._tick()
                 failures = 0
-            except Exception:  # noqa: BLE001 - a failing tick is logged, the loop keeps its rate
+            except Exception:
                 failures += 1
                 if failures == 1:
                     log.exception("%s: tick failed (further failures in a row are not logged)", self._thread.name)

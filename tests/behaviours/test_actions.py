@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from typing import TYPE_CHECKING
 
 import py_trees
 import pytest
@@ -15,24 +16,21 @@ from behaviours.perceive import Perceive
 from domain.perceived import Perception
 from domain.scene import ShoeState, VisibleSide
 from skills.results import SkillResult, SkillStatus
-from tests.behaviours.fakes import FakeSkills, FakeWorld, StaticSource, install, perceived
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from behaviours.world_model import PackProgress
+    from domain.perceived import PerceivedShoe
+    from tests.fakes import FakeSkills, FakeWorld, StaticSource
 
 Status = py_trees.common.Status
 
 
-def set_perception(perception: Perception) -> None:
-    client = py_trees.blackboard.Client(name="test")
-    client.register_key(key=wm.PERCEPTION, access=py_trees.common.Access.WRITE)
-    client.set(wm.PERCEPTION, perception, overwrite=True)
-
-
-def bottom_and_side() -> Perception:
-    return Perception(shoes=(perceived(ShoeState.BOTTOM, None, 0.5, 0.0),
-                             perceived(ShoeState.SIDE, VisibleSide.INSIDE, 0.6, 0.0)))
-
-
-def test_skill_action_plans_in_initialise_polls_in_update_and_records() -> None:
-    skills = FakeSkills(polls=2)
+def test_skill_action_plans_in_initialise_polls_in_update_and_records(
+        fake_skills: type[FakeSkills], install: Callable[..., PackProgress],
+        set_perception: Callable[[Perception], None], bottom_and_side: Callable[[], Perception]) -> None:
+    skills = fake_skills(polls=2)
     progress = install(skills=skills)
     set_perception(bottom_and_side())
     push = SkillAction(name="Push", skill=decisions.PUSH)
@@ -49,8 +47,10 @@ def test_skill_action_plans_in_initialise_polls_in_update_and_records() -> None:
     assert len(skills.planned) == 1 and skills.executions[0].cancels == 0
 
 
-def test_skill_action_cancels_when_preempted_and_terminate_is_idempotent() -> None:
-    skills = FakeSkills(polls=10)
+def test_skill_action_cancels_when_preempted_and_terminate_is_idempotent(
+        fake_skills: type[FakeSkills], install: Callable[..., PackProgress],
+        set_perception: Callable[[Perception], None], bottom_and_side: Callable[[], Perception]) -> None:
+    skills = fake_skills(polls=10)
     progress = install(skills=skills)
     set_perception(bottom_and_side())
     push = SkillAction(name="Push", skill=decisions.PUSH)
@@ -62,8 +62,10 @@ def test_skill_action_cancels_when_preempted_and_terminate_is_idempotent() -> No
     assert [s.result for s in progress.steps] == ["canceled"]
 
 
-def test_planning_refusal_fails_on_the_first_tick_without_moving() -> None:
-    skills = FakeSkills(refuse=lambda step: True)
+def test_planning_refusal_fails_on_the_first_tick_without_moving(
+        fake_skills: type[FakeSkills], install: Callable[..., PackProgress],
+        set_perception: Callable[[Perception], None], bottom_and_side: Callable[[], Perception]) -> None:
+    skills = fake_skills(refuse=lambda step: True)
     progress = install(skills=skills)
     set_perception(bottom_and_side())
     push = SkillAction(name="Push", skill=decisions.PUSH)
@@ -73,8 +75,10 @@ def test_planning_refusal_fails_on_the_first_tick_without_moving() -> None:
     assert progress.steps[0].result == "planning_failure"
 
 
-def test_a_skill_that_does_not_apply_is_a_precondition_failure() -> None:
-    skills = FakeSkills()
+def test_a_skill_that_does_not_apply_is_a_precondition_failure(
+        fake_skills: type[FakeSkills], install: Callable[..., PackProgress],
+        set_perception: Callable[[Perception], None], bottom_and_side: Callable[[], Perception]) -> None:
+    skills = fake_skills()
     progress = install(skills=skills)
     set_perception(bottom_and_side())
     action = SkillAction(name="Contact", skill=decisions.CONTACT_PLACE)
@@ -83,8 +87,10 @@ def test_a_skill_that_does_not_apply_is_a_precondition_failure() -> None:
     assert progress.steps[0].result == "precondition_failure" and skills.planned == []
 
 
-def test_skill_failure_result_is_failure_status() -> None:
-    class Failing(FakeSkills):
+def test_skill_failure_result_is_failure_status(
+        fake_skills: type[FakeSkills], install: Callable[..., PackProgress],
+        set_perception: Callable[[Perception], None], bottom_and_side: Callable[[], Perception]) -> None:
+    class Failing(fake_skills):
         def start(self, plan):  # type: ignore[no-untyped-def]
             execution = super().start(plan)
             execution.result = SkillResult(SkillStatus.EXECUTION_FAILURE, "arm refused")
@@ -103,8 +109,10 @@ def test_unknown_skill_is_rejected_at_construction() -> None:
         SkillAction(name="Fly", skill="fly")
 
 
-def test_assess_counts_a_retry_when_the_step_left_the_pair_no_closer() -> None:
-    world = FakeWorld.of("side+bottom")
+def test_assess_counts_a_retry_when_the_step_left_the_pair_no_closer(
+        install: Callable[..., PackProgress], set_perception: Callable[[Perception], None],
+        fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("side+bottom")
     progress = install(world)
     set_perception(world.perceive())
     progress.pending = wm.PendingStep("push(bottom->inside)", remaining_before=3)
@@ -119,7 +127,8 @@ def test_assess_counts_a_retry_when_the_step_left_the_pair_no_closer() -> None:
     assert progress.retries == 1 and progress.give_up_reason is None
 
 
-def test_assess_gives_up_after_too_many_unusable_perceptions() -> None:
+def test_assess_gives_up_after_too_many_unusable_perceptions(
+        install: Callable[..., PackProgress], set_perception: Callable[[Perception], None]) -> None:
     progress = install(max_perception_failures=1)
     assess = Assess(name="Assess")
     set_perception(Perception(problems=("no box",)))
@@ -129,7 +138,8 @@ def test_assess_gives_up_after_too_many_unusable_perceptions() -> None:
     assert progress.give_up_reason == "perception failed 2 times in a row: no box"
 
 
-def test_perceive_runs_on_a_worker_and_update_only_polls() -> None:
+def test_perceive_runs_on_a_worker_and_update_only_polls(
+        install: Callable[..., PackProgress], perceived: Callable[..., PerceivedShoe]) -> None:
     release = threading.Event()
     seen = Perception(shoes=(perceived(ShoeState.TOP, None, 0.5, 0.0),))
 
@@ -159,7 +169,7 @@ def test_perceive_runs_on_a_worker_and_update_only_polls() -> None:
         leaf.shutdown()
 
 
-def test_perceive_turns_an_exception_into_a_reported_problem() -> None:
+def test_perceive_turns_an_exception_into_a_reported_problem(install: Callable[..., PackProgress]) -> None:
     class Broken:
         def perceive(self) -> Perception:
             raise OSError("camera unplugged")
@@ -180,8 +190,8 @@ def test_perceive_turns_an_exception_into_a_reported_problem() -> None:
         leaf.shutdown()
 
 
-def test_blackboard_access_is_enforced() -> None:
-    install(source=StaticSource(Perception()))
+def test_blackboard_access_is_enforced(install: Callable[..., PackProgress], static_source: type[StaticSource]) -> None:
+    install(source=static_source(Perception()))
     leaf = Perceive(name="Perceive")
     with pytest.raises(AttributeError):
         leaf.blackboard.set(wm.PROGRESS, None)

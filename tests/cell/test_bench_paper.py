@@ -33,5 +33,5 @@ def test_na_cells_are_none() -> None:
 def test_an_unknown_table_is_named() -> None:
     from domain.paper import table
 
-    with pytest.raises(KeyError, match="no table 'nope'.*packing_success_of_10"):
+    with pytest.raises(KeyError, match=r"no table 'nope'.*packing_success_of_10"):
         table("nope")

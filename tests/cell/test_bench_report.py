@@ -3,8 +3,12 @@
 import json
 from pathlib import Path
 
+import pytest
+
 from cell.bench.report import PACKING_COLUMNS
 from cell.cli import main
+
+pytestmark = pytest.mark.slow
 
 
 def test_tiny_packing_run_writes_report_results_and_plot_then_resumes(tmp_path: Path) -> None:

@@ -8,6 +8,8 @@ import pytest
 from cell.bench.runner import TrialError, run_trials
 from cell.bench.store import ResultStore
 
+pytestmark = pytest.mark.slow
+
 CALLS: list[int] = []
 
 
@@ -74,7 +76,7 @@ def test_an_error_in_a_trial_ends_the_run_naming_the_trial_and_the_error(tmp_pat
 
 
 def test_a_worker_that_hangs_ends_the_run_after_the_wait(tmp_path: Path) -> None:
-    with pytest.raises(TimeoutError, match="no trial of trials ended within 2.0 s"):
+    with pytest.raises(TimeoutError, match=r"no trial of trials ended within 2\.0 s"):
         run_trials([{"n": n} for n in range(3)], stall, ResultStore(tmp_path / "r.jsonl"), jobs=2, progress=False,
                    wait_s=2.0)
 

@@ -77,12 +77,12 @@ def test_every_problem_is_listed_at_once(tmp_path: Path) -> None:
 def test_connect_and_an_explicit_zenoh_file_exclude_each_other(tmp_path: Path) -> None:
     (tmp_path / "z.json5").write_text("{mode: 'peer'}", encoding="utf-8")
     path = _write(tmp_path, "[zenoh]\nconnect = ['tcp/127.0.0.1:7447']\nconfig = 'z.json5'\n")
-    with pytest.raises(StationConfigError, match="either zenoh.connect"):
+    with pytest.raises(StationConfigError, match=r"either zenoh\.connect"):
         load_station_config(path)
 
 
 def test_a_missing_file_is_named(tmp_path: Path) -> None:
-    with pytest.raises(FileNotFoundError, match="nowhere.toml"):
+    with pytest.raises(FileNotFoundError, match=r"nowhere\.toml"):
         load_station_config(tmp_path / "nowhere.toml")
 
 

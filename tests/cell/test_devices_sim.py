@@ -16,6 +16,8 @@ from hal.transport.clients import ZenohCamera
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
 
+pytestmark = pytest.mark.slow
+
 KEYS = KeySpace("simtest")
 
 

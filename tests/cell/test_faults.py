@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import json
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 
@@ -24,8 +24,12 @@ from cell.runtime.controller import CellRuntime
 from cell.runtime.packml import CellStateMachine, State
 from cell.station import DirectStation, ZenohStation
 from hal.transport.config import free_loopback_endpoint
-from tests.hal.transport.helpers import DeviceProcess
 from trees.loader import load_tree
+
+if TYPE_CHECKING:
+    from tests.devices import DeviceFactory
+
+pytestmark = pytest.mark.slow
 
 
 def _station(camera_checked: bool = False, seed: int = 1) -> DirectStation:
@@ -99,29 +103,6 @@ def test_a_bad_or_missing_frame_through_the_camera_pipeline_is_perceived_again_a
     assert summaries[0]["retries"] == 0 and machine.state is State.COMPLETE  # a bad frame costs a look, not a try
 
 
-def _operate(runtime: CellRuntime, pairs: int, combo: str, seed: int,
-             on_wait: Callable[[State], bool], timeout: float = 30.0) -> list[dict[str, Any]]:
-    """Run the runtime waiting for commands (auto=False) and play the operator: reset and start, then
-    ``on_wait(state)`` in Held/Suspended/Aborted (True when it acted). Returns the summaries."""
-    result: list[list[dict[str, Any]]] = []
-    worker = threading.Thread(target=lambda: result.append(runtime.run(pairs, combo, seed)), daemon=True)
-    worker.start()
-    machine = runtime.machine
-    deadline = time.monotonic() + timeout
-    while worker.is_alive() and time.monotonic() < deadline:
-        state = machine.state
-        if state is State.STOPPED:
-            machine.command("reset")
-        elif state is State.IDLE:
-            machine.command("start")
-        elif state in (State.HELD, State.SUSPENDED, State.ABORTED) and on_wait(state):
-            pass
-        time.sleep(0.005)
-    worker.join(timeout=5.0)
-    assert not worker.is_alive() and result, f"the run did not end within {timeout} s (state {machine.state})"
-    return result[0]
-
-
 def _count_resets(station: Any) -> list[str]:
     """Wrap the station's world reset: the combos it was reset to, one per new pair (never on a resume)."""
     resets: list[str] = []
@@ -135,8 +116,8 @@ def _count_resets(station: Any) -> list[str]:
     return resets
 
 
-def _stop_test(fault: str, expect: State, recover: Callable[[Any, FaultInjector], None],
-               station: Any = None) -> dict[str, Any]:
+def _stop_test(operate: Callable[..., list[dict[str, Any]]], fault: str, expect: State,
+               recover: Callable[[Any, FaultInjector], None], station: Any = None) -> dict[str, Any]:
     station = station if station is not None else _station()
     injector = FaultInjector(seed=1, schedule=lambda pair: [FaultRequest(fault)] if pair == 0 else []).attach(station)
     resets = _count_resets(station)
@@ -158,7 +139,7 @@ def _stop_test(fault: str, expect: State, recover: Callable[[Any, FaultInjector]
         return True
 
     try:
-        summaries = _operate(runtime, 2, "side+side-io", 1, on_wait)
+        summaries = operate(runtime, 2, "side+side-io", 1, on_wait)
     finally:
         station.close()
     assert [f.name for f in injector.fired] == [fault] and seen["state"] is expect
@@ -178,25 +159,32 @@ def _stop_test(fault: str, expect: State, recover: Callable[[Any, FaultInjector]
     return seen
 
 
+@pytest.fixture
+def stop_test(operate: Callable[..., list[dict[str, Any]]]) -> Callable[..., dict[str, Any]]:
+    """``stop_test(fault, expect, recover, station=None)``: a stop in the first of two pairs, the operator's
+    recovery, and what the cell did around it (see ``_stop_test``)."""
+    return functools.partial(_stop_test, operate)
+
+
 def _reset_arm(station: Any, injector: FaultInjector) -> None:
     injector.reset_arm()
 
 
-def test_a_protective_stop_holds_the_cell_with_no_motion_until_unhold() -> None:
-    seen = _stop_test("protective_stop", State.HELD, _reset_arm)
+def test_a_protective_stop_holds_the_cell_with_no_motion_until_unhold(stop_test: Callable[..., dict[str, Any]]) -> None:
+    seen = stop_test("protective_stop", State.HELD, _reset_arm)
     assert "protective stop after" in seen["fault"].reason  # what the arm said is in the fault
 
 
-def test_an_emergency_stop_aborts_the_cell_with_no_motion_after_it() -> None:
-    _stop_test("estop", State.ABORTED, _reset_arm)
+def test_an_emergency_stop_aborts_the_cell_with_no_motion_after_it(stop_test: Callable[..., dict[str, Any]]) -> None:
+    stop_test("estop", State.ABORTED, _reset_arm)
 
 
-def test_killed_devices_hold_the_cell_until_they_are_back_and_unheld() -> None:
+def test_killed_devices_hold_the_cell_until_they_are_back_and_unheld(stop_test: Callable[..., dict[str, Any]]) -> None:
     def revive(station: DirectStation, injector: FaultInjector) -> None:
         assert not station.station.arm.is_connected  # still gone: the cell waited, it did not retry
         injector.revive()
 
-    _stop_test("device_killed", State.HELD, revive)
+    stop_test("device_killed", State.HELD, revive)
 
 
 def _revive_and_check_it_waits(station: Any, injector: FaultInjector) -> None:
@@ -206,9 +194,10 @@ def _revive_and_check_it_waits(station: Any, injector: FaultInjector) -> None:
 
 
 @pytest.mark.parametrize("perception", ["oracle", "keypointnet"])
-def test_a_camera_lost_while_nothing_moves_suspends_the_cell_and_it_waits_for_unsuspend(perception: str) -> None:
+def test_a_camera_lost_while_nothing_moves_suspends_the_cell_and_it_waits_for_unsuspend(
+        perception: str, stop_test: Callable[..., dict[str, Any]]) -> None:
     station = DirectStation.create("sports", "sports", seed=1, perception=perception)
-    seen = _stop_test("camera_killed", State.SUSPENDED, _revive_and_check_it_waits, station=station)
+    seen = stop_test("camera_killed", State.SUSPENDED, _revive_and_check_it_waits, station=station)
     assert seen["fault"].severity == "external" and "camera" in seen["fault"].reason
 
 
@@ -247,7 +236,8 @@ def test_a_camera_lost_mid_motion_holds_the_cell_with_no_motion_after() -> None:
     assert injector.stops and held_at and injector.motions.after(held_at[0]) == 0
 
 
-def test_a_dropped_link_holds_the_cell_and_after_it_returns_waits_for_unhold() -> None:
+def test_a_dropped_link_holds_the_cell_and_after_it_returns_waits_for_unhold(
+        stop_test: Callable[..., dict[str, Any]]) -> None:
     def wait_for_link(station: DirectStation, injector: FaultInjector) -> None:
         deadline = time.monotonic() + LINK_DROP_S + 5.0
         while not station.station.arm.is_connected and time.monotonic() < deadline:
@@ -256,23 +246,25 @@ def test_a_dropped_link_holds_the_cell_and_after_it_returns_waits_for_unhold() -
         time.sleep(0.2)
         assert injector.motions.after(injector.stops[0][1]) == 0  # back, yet no motion before the unhold
 
-    _stop_test("link_drop", State.HELD, wait_for_link)
+    stop_test("link_drop", State.HELD, wait_for_link)
 
 
-def test_a_controller_heartbeat_stalled_mid_motion_trips_the_arm_watchdog_and_holds_the_cell() -> None:
+def test_a_controller_heartbeat_stalled_mid_motion_trips_the_arm_watchdog_and_holds_the_cell(
+        stop_test: Callable[..., dict[str, Any]]) -> None:
     # Two zenoh sessions on loopback TCP: the simulated devices serve on one, the controller's clients
     # (whose heartbeat the arm's watchdog waits for) connect from the other.
     station = ZenohStation.embedded("sports", "sports", seed=1, watchdog_s=0.3)
-    seen = _stop_test("heartbeat_stall", State.HELD, _reset_arm, station=station)
+    seen = stop_test("heartbeat_stall", State.HELD, _reset_arm, station=station)
     assert "watchdog" in seen["fault"].reason and "arm in protective_stop" in seen["fault"].reason
 
 
-def test_an_unhold_right_after_the_arm_reset_is_decided_on_the_arm_state_after_the_reset() -> None:
+def test_an_unhold_right_after_the_arm_reset_is_decided_on_the_arm_state_after_the_reset(
+        stop_test: Callable[..., dict[str, Any]]) -> None:
     # A slow arm/state stream (4 Hz) still shows the protective stop up to 250 ms after the operator's
     # reset; the device check after the unhold must wait for a state the arm took after it, or the
     # cell goes straight back into Held (what a loaded machine's 500 Hz stream did now and then).
     station = ZenohStation.embedded("sports", "sports", seed=1, state_rate_hz=4.0, watchdog_s=None)
-    seen = _stop_test("protective_stop", State.HELD, _reset_arm, station=station)
+    seen = stop_test("protective_stop", State.HELD, _reset_arm, station=station)
     assert "protective stop" in seen["fault"].reason
 
 
@@ -313,9 +305,9 @@ def test_cell_run_takes_faults_and_names_a_bad_one(capsys: pytest.CaptureFixture
 
 
 def test_faults_from_a_station_config_fire_in_a_simulator_of_another_process(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], device_process: DeviceFactory) -> None:
     endpoint = free_loopback_endpoint()
-    device = DeviceProcess(endpoint)  # `cell devices --sim`: serves sim/fault next to the devices
+    device = device_process(endpoint)  # `cell devices --sim`: serves sim/fault next to the devices
     config = tmp_path / "station.toml"
     config.write_text(f'[zenoh]\nconnect = ["{endpoint}"]\n[perception]\nmode = "oracle"\n'
                       '[faults]\ninject = ["gripper_no_close"]\nseed = 3\n', encoding="utf-8")
@@ -330,9 +322,9 @@ def test_faults_from_a_station_config_fire_in_a_simulator_of_another_process(
 
 
 def test_a_fault_that_cannot_apply_to_the_configured_station_is_refused_with_the_reason(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], device_process: DeviceFactory) -> None:
     endpoint = free_loopback_endpoint()
-    device = DeviceProcess(endpoint)
+    device = device_process(endpoint)
     config = tmp_path / "station.toml"
     config.write_text(f'[zenoh]\nconnect = ["{endpoint}"]\n[perception]\nmode = "oracle"\n', encoding="utf-8")
     try:

@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 import zenoh
@@ -34,7 +34,11 @@ from cell.runtime.control import CellControlError, read_state, send_command
 from cell.runtime.production_log import ProductionLog
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
-from tests.hal.transport.helpers import REPO, DeviceProcess
+
+if TYPE_CHECKING:
+    from tests.devices import DeviceFactory, DeviceProcess
+
+pytestmark = pytest.mark.slow
 
 KEYS = KeySpace("halt1")
 HALT_GUARD_S = 5.0
@@ -132,9 +136,9 @@ class Cell:
 
 
 @pytest.fixture
-def cell(tmp_path: Path) -> Iterator[Cell]:
+def cell(tmp_path: Path, device_process: DeviceFactory, repo_root: Path) -> Iterator[Cell]:
     device_endpoint, control_endpoint = free_loopback_endpoint(), free_loopback_endpoint()
-    devices = DeviceProcess(device_endpoint, "--cell-id", KEYS.cell_id, "--time-scale", "2", "--seed", "1")
+    devices = device_process(device_endpoint, "--cell-id", KEYS.cell_id, "--time-scale", "2", "--seed", "1")
     config = tmp_path / "station.toml"
     config.write_text(f'[station]\ncell_id = "{KEYS.cell_id}"\nsimulated = true\n\n[zenoh]\n'
                       f'connect = ["{device_endpoint}"]\n\n[perception]\nmode = "oracle"\n', encoding="utf-8")
@@ -142,7 +146,7 @@ def cell(tmp_path: Path) -> Iterator[Cell]:
     controller = subprocess.Popen(
         [sys.executable, "-m", "cell", "run", "--config", str(config), "--control", control_endpoint,
          "--combo", "top+side", "--seed", "1", "--pairs", "1", "--wait-s", "120", "--log", str(log_path)],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        cwd=repo_root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     session = open_session(loopback_config(connect=[device_endpoint, control_endpoint]))
     recorder = ArmRecorder()
     subscriber = session.declare_subscriber(KEYS.arm_state, recorder)

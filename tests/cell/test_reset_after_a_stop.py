@@ -22,6 +22,8 @@ from hal.transport.config import free_loopback_endpoint, loopback_config, open_s
 from hal.transport.keys import KeySpace
 from trees.loader import load_tree
 
+pytestmark = pytest.mark.slow
+
 WAIT_S = 30.0
 
 

@@ -4,41 +4,21 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 
 from cell.cli import main
 from cell.station import shipped_weights
 
+if TYPE_CHECKING:
+    from collections.abc import Callable
 
-def _is_vector(value: Any) -> bool:
-    return isinstance(value, list) and len(value) == 3 and all(isinstance(v, float) for v in value)
-
-
-def assert_design_layout(summary: dict[str, Any]) -> None:
-    """The JSON object of DESIGN.md "Command line", field by field."""
-    required = {"success", "combo", "shoe", "toppling_count", "retries", "robot_time_s", "wall_time_s", "steps",
-                "failure", "final"}
-    assert required <= set(summary)
-    assert isinstance(summary["success"], bool) and isinstance(summary["toppling_count"], int)
-    assert isinstance(summary["retries"], int) and summary["robot_time_s"] >= 0 and summary["wall_time_s"] > 0
-    assert summary["failure"] is None if summary["success"] else isinstance(summary["failure"], str)
-    assert all({"skill", "result"} <= set(step) and isinstance(step["skill"], str) for step in summary["steps"])
-    final = summary["final"]
-    assert set(final) == {"box", "shoes", "checks"}
-    assert set(final["box"]) == {"center", "size", "x_axis"} and all(_is_vector(v) for v in final["box"].values())
-    assert len(final["shoes"]) == 2
-    for shoe in final["shoes"]:
-        assert {"position", "x_axis", "z_axis", "state", "visible_side", "in_box"} <= set(shoe)
-        assert all(_is_vector(shoe[k]) for k in ("position", "x_axis", "z_axis"))
-        assert shoe["state"] in ("top", "side", "bottom") and shoe["visible_side"] in ("inside", "outside", None)
-        assert isinstance(shoe["in_box"], bool)
-    assert set(final["checks"]) == {"both_side", "inside_outside", "first_z_opposite_box_y", "x_axes_opposite",
-                                    "both_in_box", "packed"}
+pytestmark = pytest.mark.slow
 
 
-def test_side_side_io_pairs_pack_over_zenoh_and_print_one_json_object_each(capsys: pytest.CaptureFixture[str]) -> None:
+def test_side_side_io_pairs_pack_over_zenoh_and_print_one_json_object_each(
+        capsys: pytest.CaptureFixture[str], assert_design_layout: Callable[[dict[str, Any]], None]) -> None:
     assert main(["run", "--shoe", "sports", "--combo", "side+side-io", "--seed", "3", "--pairs", "2", "--json",
                  "--perception", "oracle"]) == 0
     captured = capsys.readouterr()
@@ -76,7 +56,8 @@ def test_record_writes_frames_with_keypoints_tree_snapshots_and_the_summary(tmp_
     assert image.shape == (480, 640, 3)
 
 
-def test_by_default_keypointnet_drives_a_pair_through_the_camera(capsys: pytest.CaptureFixture[str]) -> None:
+def test_by_default_keypointnet_drives_a_pair_through_the_camera(
+        capsys: pytest.CaptureFixture[str], assert_design_layout: Callable[[dict[str, Any]], None]) -> None:
     """The default is the camera pipeline: capture over zenoh -> KeypointNet -> tree, end to end: this seeded
     pair packs (how often the camera packs in general is the bench's number, `cell bench packing
     --perception keypointnet`), and the note about oracle perception is not shown."""

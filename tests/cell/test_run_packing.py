@@ -26,6 +26,8 @@ from cell.commands.run import pack_pair
 from cell.station import DirectStation
 from trees.loader import load_tree
 
+pytestmark = pytest.mark.slow
+
 SHOES = ("sports", "high_heel", "leather", "sandal")
 SEEDS = (0, 1, 2)
 PAPER_TOPPLES = {

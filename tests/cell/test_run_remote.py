@@ -4,22 +4,30 @@ from __future__ import annotations
 
 import json
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
 from cell.cli import main
 from hal.transport.config import free_loopback_endpoint
-from tests.cell.test_run_embedded import assert_design_layout
-from tests.hal.transport.helpers import DeviceProcess
+
+if TYPE_CHECKING:
+    from typing import Any
+
+    from tests.devices import DeviceFactory, DeviceProcess
+
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def remote(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[DeviceProcess, Path]]:
+def remote(
+        tmp_path_factory: pytest.TempPathFactory,
+        module_device_process: DeviceFactory) -> Iterator[tuple[DeviceProcess, Path]]:
     """A sandal cell in a child process and a station.toml that reaches it."""
     endpoint = free_loopback_endpoint()
-    device = DeviceProcess(endpoint, "--cell-id", "remote1", "--shoe", "sandal", "--seed", "9")
+    device = module_device_process(endpoint, "--cell-id", "remote1", "--shoe", "sandal", "--seed", "9")
     config = tmp_path_factory.mktemp("station") / "station.toml"
     config.write_text(f"""
 [station]
@@ -42,8 +50,9 @@ pair_s = 120.0
         assert device.stop() == 0
 
 
-def test_a_pair_packs_on_the_remote_simulated_station(remote: tuple[DeviceProcess, Path],
-                                                      capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_pair_packs_on_the_remote_simulated_station(
+        remote: tuple[DeviceProcess, Path], capsys: pytest.CaptureFixture[str],
+        assert_design_layout: Callable[[dict[str, Any]], None]) -> None:
     device, config = remote
     assert "sim of shoepack/remote1" in device.ready_line
     assert main(["run", "--config", str(config), "--combo", "side+bottom", "--seed", "5", "--json"]) == 0
@@ -70,10 +79,10 @@ def test_an_absent_station_is_reported_not_waited_for_forever(tmp_path: Path,
     assert "no arm on shoepack/cell0 within 0.5 s" in capsys.readouterr().err
 
 
-def test_a_station_that_dies_mid_pair_halts_it_with_the_reason(tmp_path: Path,
-                                                               capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_station_that_dies_mid_pair_halts_it_with_the_reason(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], device_process: DeviceFactory) -> None:
     endpoint = free_loopback_endpoint()
-    device = DeviceProcess(endpoint, "--time-scale", "2")  # a pair takes several seconds of wall time
+    device = device_process(endpoint, "--time-scale", "2")  # a pair takes several seconds of wall time
     config = tmp_path / "station.toml"
     config.write_text(f'[zenoh]\nconnect = ["{endpoint}"]\nlease_ms = 500\n[perception]\nmode = "oracle"\n',
                       encoding="utf-8")

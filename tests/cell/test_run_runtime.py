@@ -20,6 +20,8 @@ from hal.transport.config import free_loopback_endpoint, loopback_config, open_s
 from hal.transport.keys import KeySpace
 from trees.loader import load_tree
 
+pytestmark = pytest.mark.slow
+
 
 def test_every_pair_and_step_goes_into_the_production_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "production.sqlite3"

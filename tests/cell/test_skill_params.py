@@ -16,8 +16,9 @@ from behaviours.world_model import PackParams
 from cell.station import DirectStation, planner_params
 from domain.perceived import Perception
 from domain.scene import ShoeState, VisibleSide
-from skills.params import SideRotation
+from skills.params import ContactPlaceParams, PickPlaceParams, SideRotation, ToppleParams
 from skills.plan import GripperAction, MotionPlan
+from skills.registry import SKILLS
 from trees.loader import TreeFileError, load_tree
 
 
@@ -51,11 +52,17 @@ def run(station: DirectStation, plan: MotionPlan) -> None:
 def test_planner_params_gives_every_planner_the_trees_speed_and_the_grasps_its_pressure() -> None:
     params = tree_params(speed_scale=0.3, grip_pressure=0.6, contact_offset_m=0.02, side_topple="slender")
     given = planner_params(params)
-    planners = (given.push, given.topple_side, given.topple_top, given.pick_place, given.contact_place)
-    assert {p.speed_scale for p in planners} == {0.3}
-    assert (given.pick_place.grip_pressure, given.contact_place.grip_pressure) == (0.6, 0.6)
-    assert given.contact_place.offset_m == 0.02
-    assert given.topple_side.side_rotation is SideRotation.SLENDER
+    assert set(given) == set(SKILLS)
+    assert {name: type(p) for name, p in given.items()} == {name: s.params_type for name, s in SKILLS.items()}
+    assert {p.speed_scale for p in given.values()} == {0.3}
+    grasped = {name: p.grip_pressure for name, p in given.items() if isinstance(p, PickPlaceParams)}
+    assert grasped == {"place_first": 0.6, "place_second": 0.6, "contact_place": 0.6}  # the skills that grasp
+    assert {n for n, s in SKILLS.items() if s.grasps} == set(grasped)
+    contact = given["contact_place"]
+    assert isinstance(contact, ContactPlaceParams) and contact.offset_m == 0.02
+    side, top = given["topple_side"], given["topple_top"]
+    assert isinstance(side, ToppleParams) and side.side_rotation is SideRotation.SLENDER
+    assert isinstance(top, ToppleParams) and top.side_rotation is SideRotation.AUTO  # topple_top reads no side_topple
 
 
 def test_push_plan_takes_longer_at_half_speed(station: DirectStation) -> None:

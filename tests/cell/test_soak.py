@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -12,8 +13,13 @@ from cell.runtime.controller import CellRuntime
 from cell.runtime.packml import CellStateMachine, State
 from cell.runtime.production_log import ProductionLog
 from cell.station import DirectStation
-from tests.cell.test_faults import _operate
 from trees.loader import load_tree
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+    from typing import Any
+
+pytestmark = pytest.mark.slow
 
 PAIRS = 200
 """The issue's size; about 0.25 s per pair on this 2-core machine (half of it rendering the camera frame each
@@ -28,7 +34,8 @@ capture that hangs its whole 5 s timeout: both tested alone)."""
 
 
 @pytest.mark.timeout(HANG_S + 120)
-def test_a_soak_of_pairs_with_random_faults_logs_every_cycle_and_ends_complete(tmp_path: Path) -> None:
+def test_a_soak_of_pairs_with_random_faults_logs_every_cycle_and_ends_complete(
+        tmp_path: Path, operate: Callable[..., list[dict[str, Any]]]) -> None:
     rng = np.random.default_rng(8)
     plan = [[FaultRequest(str(rng.choice(SOAK_FAULTS)))] if rng.random() < 0.6 else [] for _ in range(PAIRS)]
     station = DirectStation.create("sports", "sports", seed=8)
@@ -49,7 +56,7 @@ def test_a_soak_of_pairs_with_random_faults_logs_every_cycle_and_ends_complete(t
         return bool(machine.command(command))
 
     try:
-        summaries = _operate(runtime, PAIRS, "random", 8, operator, timeout=HANG_S)
+        summaries = operate(runtime, PAIRS, "random", 8, operator, timeout=HANG_S)
     finally:
         station.close()
     cycles = log.cycles()

@@ -18,7 +18,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 import zenoh
@@ -28,7 +28,11 @@ from cell.runtime.control import CellControlError, CellControlServer, read_state
 from cell.runtime.packml import CellStateMachine, State
 from hal.transport.config import free_loopback_port
 from hal.transport.keys import KeySpace
-from tests.hal.transport.helpers import DeviceProcess
+
+if TYPE_CHECKING:
+    from tests.devices import DeviceFactory
+
+pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
 TEMPLATES = ROOT / "config" / "zenoh"
@@ -289,7 +293,7 @@ def _await_state(operator: zenoh.Session, name: str, controller: threading.Threa
 
 
 def test_a_pair_packs_through_the_router_with_the_arm_watchdog_on_and_spoofing_is_refused(
-        station: Station, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        station: Station, tmp_path: Path, capsys: pytest.CaptureFixture[str], device_process: DeviceFactory) -> None:
     # Its own cell id: the fake devices of the module's `cell` fixture answer on cell0.
     # The simulated station (one process: arm, gripper, camera, sim control) and the controller each run
     # the shipped templates; real time x2 so motions outlast the 0.5 s watchdog: without the controller's
@@ -300,7 +304,7 @@ def test_a_pair_packs_through_the_router_with_the_arm_watchdog_on_and_spoofing_i
     station_toml.write_text(f'[station]\ncell_id = "{SECURED.cell_id}"\nsimulated = true\n\n[zenoh]\n'
                             f'config = "{controller_config.name}"\n\n[perception]\nmode = "oracle"\n\n'
                             '[timeouts]\ndevice_wait_s = 20.0\n', encoding="utf-8")
-    devices = DeviceProcess(None, "--zenoh-config", str(devices_config), "--cell-id", SECURED.cell_id,
+    devices = device_process(None, "--zenoh-config", str(devices_config), "--cell-id", SECURED.cell_id,
                             "--time-scale", "2", "--watchdog-s", "0.5", "--seed", "1")
     operator = station.open("operator")
     spoofer = station.open("controller")  # the controller's own identity, on a key it may not put

@@ -90,3 +90,31 @@ def test_arc_construction_reproduces_eqs_10_and_12(w: float, h: float) -> None:
     assert np.allclose(arc.fingertip(arc.phi_end), arc.contact_end)
     # eq 12s: with beta <= beta_max the whole fingertip circle stays above the table.
     assert arc.lowest_height() >= -1e-9
+
+
+def test_the_side_rotation_is_chosen_by_the_section_s_aspect() -> None:
+    """domain.motions.side_defaults: slender from across / up >= SLENDER_ASPECT under ``auto``; a named choice wins."""
+    from domain.motions import (
+        SIDE_DEFAULTS,
+        SLENDER_ASPECT,
+        SLENDER_SIDE_DEFAULTS,
+        SideRotation,
+        side_defaults,
+    )
+
+    assert side_defaults(SLENDER_ASPECT * 0.07, 0.07) is SLENDER_SIDE_DEFAULTS
+    assert side_defaults(SLENDER_ASPECT * 0.07 - 1e-4, 0.07) is SIDE_DEFAULTS
+    assert side_defaults(0.2, 0.07, SideRotation.PAPER) is SIDE_DEFAULTS
+    assert side_defaults(0.05, 0.07, SideRotation.SLENDER) is SLENDER_SIDE_DEFAULTS
+
+
+def test_a_rotation_s_calibration_is_checked_once_set() -> None:
+    from domain.motions import SIDE_DEFAULTS, ToppleMotion
+
+    assert ToppleMotion().with_defaults(SIDE_DEFAULTS).calibration() == (0.025, 0.005, 0.3)
+    with pytest.raises(ValueError, match="finite"):
+        ToppleMotion().calibration()
+    with pytest.raises(ValueError, match="out of range"):
+        ToppleMotion(overshoot=5.0).with_defaults(SIDE_DEFAULTS).calibration()
+    with pytest.raises(ValueError, match="side_rotation"):
+        ToppleMotion(side_rotation="sideways")  # type: ignore[arg-type]

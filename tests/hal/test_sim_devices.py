@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -15,6 +16,8 @@ from hal.interfaces import (
     DeviceAlreadyConnectedError,
     DeviceError,
     DeviceNotConnectedError,
+    SupervisedArm,
+    WatchdogArm,
 )
 from hal.messages import ArmMode, GripperCommand, JointTrajectory
 from hal.robot import HOME_Q, default_robot
@@ -22,16 +25,26 @@ from hal.sim.clock import SimClock
 from hal.sim.devices import SimArm, SimCamera, SimGripper, sample_trajectory
 from hal.sim.hooks import EmptyWorld
 from hal.sim.station import SimStation
-from tests.hal.transport.helpers import RecordingWorld, ramp
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from tests.hal.helpers import RecordingWorld
 
 DELTA = (0.4, -0.3, 0.2, 0.1, -0.2, 0.5)
 
 
-def make_arm(time_scale: float = math.inf, **kw: object) -> tuple[SimArm, RecordingWorld]:
-    world = RecordingWorld()
-    arm = SimArm(default_robot(), world, SimClock(time_scale), **kw)  # type: ignore[arg-type]
-    arm.connect()
-    return arm, world
+@pytest.fixture
+def make_arm(recording_world: type[RecordingWorld]) -> Callable[..., tuple[SimArm, RecordingWorld]]:
+    """``make_arm(time_scale=inf, **kw)``: a connected simulated arm over a fresh recording world."""
+
+    def make(time_scale: float = math.inf, **kw: object) -> tuple[SimArm, RecordingWorld]:
+        world = recording_world()
+        arm = SimArm(default_robot(), world, SimClock(time_scale), **kw)  # type: ignore[arg-type]
+        arm.connect()
+        return arm, world
+
+    return make
 
 
 def run_in_thread(arm: SimArm, traj: JointTrajectory) -> tuple[threading.Thread, list[object]]:
@@ -40,7 +53,7 @@ def run_in_thread(arm: SimArm, traj: JointTrajectory) -> tuple[threading.Thread,
     def run() -> None:
         try:
             out.append(arm.execute(traj))
-        except Exception as exc:  # noqa: BLE001 - collected for the test to inspect
+        except Exception as exc:
             out.append(exc)
 
     thread = threading.Thread(target=run)
@@ -92,7 +105,8 @@ def test_sampling_hits_waypoints_and_uses_given_velocities() -> None:
     assert np.allclose(pos, [[0.25] * 6, [0.75] * 6]) and np.allclose(vel, 0.5)
 
 
-def test_execute_reports_dense_samples_of_the_executed_motion() -> None:
+def test_execute_reports_dense_samples_of_the_executed_motion(
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]], ramp: Callable[..., JointTrajectory]) -> None:
     arm, world = make_arm()
     final = arm.execute(ramp(HOME_Q, DELTA, 1.3, n=4))
     assert np.allclose(final.q, np.asarray(HOME_Q) + DELTA) and final.mode is ArmMode.IDLE
@@ -105,7 +119,8 @@ def test_execute_reports_dense_samples_of_the_executed_motion() -> None:
     assert np.allclose(q, expected)
 
 
-def test_time_scale_sets_the_wall_time_of_a_motion() -> None:
+def test_time_scale_sets_the_wall_time_of_a_motion(
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]], ramp: Callable[..., JointTrajectory]) -> None:
     fast, _ = make_arm(math.inf)
     start = time.monotonic()
     fast.execute(ramp(HOME_Q, DELTA, 100.0))
@@ -116,7 +131,8 @@ def test_time_scale_sets_the_wall_time_of_a_motion() -> None:
     assert time.monotonic() - start >= 0.24  # real time: the motion takes its duration, never less
 
 
-def test_stop_takes_effect_within_one_cycle_and_leaves_the_arm_ready() -> None:
+def test_stop_takes_effect_within_one_cycle_and_leaves_the_arm_ready(
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]], ramp: Callable[..., JointTrajectory]) -> None:
     arm, world = make_arm(1.0)
     thread, out = run_in_thread(arm, ramp(HOME_Q, DELTA, 1.0))
     time.sleep(0.2)
@@ -135,7 +151,8 @@ def test_stop_takes_effect_within_one_cycle_and_leaves_the_arm_ready() -> None:
     assert arm.mode is ArmMode.IDLE
 
 
-def test_second_execute_is_refused_while_moving() -> None:
+def test_second_execute_is_refused_while_moving(
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]], ramp: Callable[..., JointTrajectory]) -> None:
     arm, world = make_arm(1.0)
     thread, out = run_in_thread(arm, ramp(HOME_Q, DELTA, 0.4))
     with pytest.raises(CommandRefusedError, match="already executing"):
@@ -148,7 +165,9 @@ def test_second_execute_is_refused_while_moving() -> None:
 @pytest.mark.parametrize("inject,mode", [("protective_stop", ArmMode.PROTECTIVE_STOP),
                                          ("emergency_stop", ArmMode.EMERGENCY_STOP),
                                          ("fault", ArmMode.FAULT)])
-def test_injected_stops_cut_the_motion_and_need_a_reset(inject: str, mode: ArmMode) -> None:
+def test_injected_stops_cut_the_motion_and_need_a_reset(
+        inject: str, mode: ArmMode, make_arm: Callable[..., tuple[SimArm, RecordingWorld]],
+        ramp: Callable[..., JointTrajectory]) -> None:
     arm, world = make_arm(1.0)
     thread, out = run_in_thread(arm, ramp(HOME_Q, DELTA, 1.0))
     time.sleep(0.1)
@@ -164,26 +183,30 @@ def test_injected_stops_cut_the_motion_and_need_a_reset(inject: str, mode: ArmMo
     assert arm.mode is ArmMode.IDLE
 
 
-def test_emergency_stop_is_not_downgraded_by_a_later_protective_stop() -> None:
+def test_emergency_stop_is_not_downgraded_by_a_later_protective_stop(
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]]) -> None:
     arm, _ = make_arm()
     arm.emergency_stop()
     arm.protective_stop()
     assert arm.mode is ArmMode.EMERGENCY_STOP
 
 
-def test_watchdog_makes_a_protective_stop_without_heartbeats() -> None:
+def test_watchdog_makes_a_protective_stop_without_heartbeats(
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]], ramp: Callable[..., JointTrajectory]) -> None:
     arm, world = make_arm(1.0, watchdog_s=0.1)  # real time: the watchdog counts wall-clock seconds
     with pytest.raises(CommandRefusedError, match="watchdog"):
         arm.execute(ramp(HOME_Q, DELTA, 2.0))
     assert arm.mode is ArmMode.PROTECTIVE_STOP
     assert arm.last_stop_detail is not None and "watchdog" in arm.last_stop_detail
+    assert arm.last_stop_cause == "watchdog"  # what the arm server reports as the reply's outcome
     (t, _), = world.motions
     assert 0.1 - 2 * arm.cycle <= t[-1] < 2.0  # stopped once the silence passed 0.1 s, before the 2 s end
     with pytest.raises(CommandRefusedError, match="until reset"):
         arm.execute(ramp(arm.read_state().q, DELTA, 0.1))
 
 
-def test_watchdog_lets_a_motion_with_heartbeats_finish() -> None:
+def test_watchdog_lets_a_motion_with_heartbeats_finish(
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]], ramp: Callable[..., JointTrajectory]) -> None:
     arm, _ = make_arm(1.0, watchdog_s=0.25)
     running = threading.Event()
     running.set()
@@ -201,9 +224,22 @@ def test_watchdog_lets_a_motion_with_heartbeats_finish() -> None:
         running.clear()
         beater.join(2.0)
     assert final.mode is ArmMode.IDLE and arm.heartbeats > 0 and arm.last_stop_detail is None
+    assert arm.last_stop_cause is None
 
 
-def test_the_watchdog_counts_real_time_so_a_fast_simulation_does_not_trip_it() -> None:
+def test_the_sim_arm_declares_both_sides_of_its_supervision(
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]]) -> None:
+    """The runtime and the arm server find these by type (hal.interfaces), never by probing attributes."""
+    arm, _ = make_arm(math.inf)
+    assert isinstance(arm, SupervisedArm) and isinstance(arm, WatchdogArm)
+    assert arm.read_state_since(time.time() + 60.0, timeout=0.0).q == arm.read_state().q  # read directly: current
+    assert arm.device_present() and not arm.is_executing
+    arm.close()
+    assert not arm.device_present()
+
+
+def test_the_watchdog_counts_real_time_so_a_fast_simulation_does_not_trip_it(
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]], ramp: Callable[..., JointTrajectory]) -> None:
     arm, _ = make_arm(math.inf, watchdog_s=0.25)
     final = arm.execute(ramp(HOME_Q, DELTA, 5.0))  # 5 sim seconds in a few real milliseconds
     assert final.mode is ArmMode.IDLE
@@ -226,7 +262,8 @@ def test_lifecycle_misuse_raises_typed_errors() -> None:
 # --------------------------------------------------------------------------------- gripper, camera
 
 
-def test_gripper_asks_the_world_at_the_arm_pose_and_takes_settle_time() -> None:
+def test_gripper_asks_the_world_at_the_arm_pose_and_takes_settle_time(
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]]) -> None:
     arm, world = make_arm()
     with SimGripper(world, arm, settle_s=0.4) as gripper:
         t0 = arm.clock.now()
@@ -253,8 +290,9 @@ def test_camera_serves_rendered_frames_and_names_a_wrong_renderer() -> None:
         camera.read()
 
 
-def test_station_bundles_connected_devices_on_one_clock() -> None:
-    world = RecordingWorld()
+def test_station_bundles_connected_devices_on_one_clock(
+        recording_world: type[RecordingWorld], ramp: Callable[..., JointTrajectory]) -> None:
+    world = recording_world()
     with SimStation(world) as station:
         assert station.arm.is_connected and station.gripper.is_connected and station.camera.is_connected
         station.arm.execute(ramp(HOME_Q, DELTA, 0.5))

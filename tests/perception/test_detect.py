@@ -18,11 +18,11 @@ from hal.messages import D415_COLOR_640x480, RgbdFrame
 from hal.sim.render import Renderer
 from perception.deproject import HeightMapper
 from perception.detect import DepthDetector, Detections, masks_for_labels
-from perception.synth import NOMINAL_SIZES
+from perception.synth import nominal_size
 
 BOX = BoxPlacement(DEFAULT_BOX_CENTER, 0.0, (0.33, 0.21, 0.12))
 CX, CY = DEFAULT_BOX_CENTER[:2]
-SIZE = NOMINAL_SIZES["sports"]
+SIZE = nominal_size("sports")
 
 
 def _side(name: str, hand: Handedness, y: float, upper_towards: float, x_sign: float,

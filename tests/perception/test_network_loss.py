@@ -48,10 +48,10 @@ def test_a_weights_file_that_is_not_one_is_refused_by_name(tmp_path) -> None:
             load_weights(tmp_path / name)
     torch.save({"format": "shoepack.keypointnet/1", "config": {"widths": [8, 16]}, "state_dict": {}},
                tmp_path / "shape.pt")
-    with pytest.raises(ValueError, match="shape.pt: the KeypointNet weights do not fit the network"):
+    with pytest.raises(ValueError, match=r"shape\.pt: the KeypointNet weights do not fit the network"):
         load_weights(tmp_path / "shape.pt")
     torch.save({"something": "else"}, tmp_path / "foreign.pt")
-    with pytest.raises(ValueError, match="foreign.pt: not a shoepack KeypointNet weights file"):
+    with pytest.raises(ValueError, match=r"foreign\.pt: not a shoepack KeypointNet weights file"):
         load_weights(tmp_path / "foreign.pt")
 
 

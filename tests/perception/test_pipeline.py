@@ -20,7 +20,7 @@ from hal.messages import D415_COLOR_640x480, RgbdFrame
 from hal.sim.render import Renderer
 from perception.evaluate import evaluate_synthetic
 from perception.pipeline import RIM_CLEARANCE_M, SHIPPED_WEIGHTS, Perceiver, shoes_above_rim
-from perception.synth import NOMINAL_SIZES
+from perception.synth import nominal_size
 
 BOX = BoxPlacement(DEFAULT_BOX_CENTER, 0.0, (0.33, 0.21, 0.12))
 
@@ -32,7 +32,7 @@ def perceiver() -> Perceiver:
 
 def _shoe(name: str, hand: Handedness, x: float, y: float, yaw: float, state: ShoeState,
           side: VisibleSide | None = None, shoe_type: str = "sports") -> ShoeInScene:
-    return ShoeInScene(name, hand, shoe_type, NOMINAL_SIZES[shoe_type],
+    return ShoeInScene(name, hand, shoe_type, nominal_size(shoe_type),
                        ShoePose.on_table(x, y, yaw, state, side, hand), state, side)
 
 
@@ -62,7 +62,7 @@ def test_a_pair_and_the_box(perceiver: Perceiver) -> None:
         yaw = np.arctan2(truth.pose.x_axis[1], truth.pose.x_axis[0])
         assert abs(np.cos(got.yaw - yaw) - 1.0) < 1 - np.cos(np.radians(8))
         assert abs(got.length - truth.size.length) < 0.03
-    size = NOMINAL_SIZES["sports"]
+    size = nominal_size("sports")
     nearest = [min(result.shoes, key=lambda s: np.linalg.norm(s.position[:2] - t.pose.position[:2])) for t in PAIR]
     top, side = nearest  # PAIR[0] lies in the top state, PAIR[1] on its side
     assert abs(top.width - size.width) < 0.02 and abs(top.height - size.height) < 0.02
@@ -150,6 +150,7 @@ def test_wrong_frame_size(perceiver: Perceiver) -> None:
     assert "320x240" in _problems(perceiver, small)
 
 
+@pytest.mark.slow
 def test_shipped_weights_meet_a_floor_on_held_out_frames() -> None:
     # the floor (state precision above 0.9) on 30 held-out frames (60 shoes, 13 top), where the
     # shipped weights reach state accuracy 0.97, precision 0.92 / 1.0 / 0.92, inside/outside 0.97,

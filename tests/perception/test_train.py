@@ -11,6 +11,8 @@ from perception.network import NetConfig, load_weights
 from perception.synth import write_dataset
 from perception.train import TrainConfig, train
 
+pytestmark = pytest.mark.slow
+
 
 def test_short_training_lowers_the_loss_and_resumes(tmp_path: Path) -> None:
     write_dataset(tmp_path / "data", 5, seed=3)
@@ -24,7 +26,7 @@ def test_short_training_lowers_the_loss_and_resumes(tmp_path: Path) -> None:
     net = load_weights(out)
     (entry,) = net.extra["provenance"]["data"]  # the weights say what they learnt from
     assert entry["origin"] == {"generator": "synth", "first_seed": 3, "seeds": 1}
-    with pytest.raises(ValueError, match="synth seed 3.*overlaps"):
+    with pytest.raises(ValueError, match=r"synth seed 3.*overlaps"):
         evaluate_synthetic(2, seed=3, weights=out)
     with torch.inference_mode():
         assert net(torch.zeros(1, 3, 128, 128)).shape == (1, 5, 128, 128)

@@ -1,4 +1,7 @@
-"""Hand-built scenes for the planner tests: one shoe on the table and the box, perceived by the oracle."""
+"""Hand-built scenes for the planner tests: one shoe on the table and the box, perceived by the oracle.
+
+Imported only by ``tests/skills/conftest.py``, which hands them to the tests as fixtures.
+"""
 
 from __future__ import annotations
 

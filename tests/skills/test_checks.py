@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -13,10 +14,18 @@ from skills.cartesian import linear_segment
 from skills.checks import check_plan
 from skills.ik import IkSolver
 from skills.kinematics import tool_down_pose
-from skills.place import plan_pick_and_place_first
+from skills.place import plan_place_first
 from skills.plan import ArmMotion, MotionPlan
 from skills.trajectory import Segment, joint_move_segment
-from tests.skills.scenes import BOX, context, shoe_in_scene
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from domain.perceived import PerceivedShoe
+    from domain.scene import BoxPlacement, ShoeInScene
+    from skills.plan import SkillContext
+
+    SceneContext = Callable[..., tuple[SkillContext, tuple[PerceivedShoe, ...]]]
 
 ROBOT = default_robot()
 IK = IkSolver(ROBOT)
@@ -32,9 +41,9 @@ def _line(q0: np.ndarray, xyz: tuple[float, float, float], contact: bool = False
     return ArmMotion(seg, "line", contact)
 
 
-def test_a_good_plan_passes() -> None:
+def test_a_good_plan_passes(context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
-    plan = plan_pick_and_place_first(ctx, shoe)
+    plan = plan_place_first(ctx, shoe)
     assert check_plan(plan, ROBOT, box=ctx.perception.box, q_start=ctx.q_current) == []
 
 
@@ -47,8 +56,8 @@ def test_pose_below_the_table_is_caught() -> None:
     assert not any("below the table" in p for p in check_plan(_plan(m), ROBOT, table_z=-0.1))
 
 
-def test_passing_through_a_box_wall_is_caught_unless_contact_is_intended() -> None:
-    box = perceive_box(BOX)
+def test_passing_through_a_box_wall_is_caught_unless_contact_is_intended(scene_box: BoxPlacement) -> None:
+    box = perceive_box(scene_box)
     y_wall = float(box.p_c[1])
     start = IK.solve(tool_down_pose(np.array([0.55, y_wall - 0.10, 0.06]), -np.pi / 2), HOME)
     sweep = _line(start, (0.55, y_wall + 0.08, 0.06))

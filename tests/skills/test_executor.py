@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,11 +17,19 @@ from hal.sim.clock import SimClock
 from hal.sim.devices import SimArm, SimGripper
 from hal.sim.hooks import EmptyWorld
 from skills.executor import PlanExecution, execute_plan
-from skills.place import plan_pick_and_place_first
+from skills.place import plan_place_first
 from skills.plan import ArmMotion, MotionPlan
 from skills.results import SkillStatus
 from skills.trajectory import joint_move_segment
-from tests.skills.scenes import context, shoe_in_scene
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from domain.perceived import PerceivedShoe
+    from domain.scene import ShoeInScene
+    from skills.plan import SkillContext
+
+    SceneContext = Callable[..., tuple[SkillContext, tuple[PerceivedShoe, ...]]]
 
 ROBOT = default_robot()
 HOME = np.array(HOME_Q)
@@ -49,10 +58,11 @@ def test_a_motion_plan_runs_to_success() -> None:
     assert result.robot_time_s > 0
 
 
-def test_a_grasp_that_holds_nothing_ends_the_plan() -> None:
+def test_a_grasp_that_holds_nothing_ends_the_plan(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     arm, gripper = _devices()  # the empty world: closing holds nothing
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
-    plan = plan_pick_and_place_first(ctx, shoe)
+    plan = plan_place_first(ctx, shoe)
     result = execute_plan(plan, arm, gripper)
     assert result.status is SkillStatus.POSTCONDITION_FAILURE
     assert "holds nothing" in result.message

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -13,13 +14,21 @@ from hal.robot import default_robot
 from skills.checks import check_plan
 from skills.contact_place import plan_contact_place
 from skills.geometry import eq5_grasp_angle
-from skills.place import first_shoe_x_axis, plan_pick_and_place_first, plan_pick_and_place_second
+from skills.place import first_shoe_x_axis, plan_place_first, plan_place_second
 from skills.plan import ArmMotion, GripperAction, MotionPlan
 from skills.push import plan_push
-from skills.registry import SKILLS
+from skills.registry import SKILLS, Selection, SideAfter, SkillRequest
 from skills.results import SkillPlanningError, SkillStatus
 from skills.topple import plan_topple_side, plan_topple_top
-from tests.skills.scenes import BOX, context, shoe_in_scene
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from domain.perceived import PerceivedShoe
+    from domain.scene import BoxPlacement, ShoeInScene
+    from skills.plan import SkillContext
+
+    SceneContext = Callable[..., tuple[SkillContext, tuple[PerceivedShoe, ...]]]
 
 ROBOT = default_robot()
 
@@ -51,9 +60,10 @@ def test_eq5_by_hand() -> None:
     ) == pytest.approx(135)
 
 
-def test_first_shoe_grasp_and_placement() -> None:
+def test_first_shoe_grasp_and_placement(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene], scene_box: BoxPlacement) -> None:
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
-    plan = plan_pick_and_place_first(ctx, shoe)
+    plan = plan_place_first(ctx, shoe)
     assert check_plan(plan, ROBOT, box=ctx.perception.box, q_start=ctx.q_current) == []
     grasp = _gripper_before(plan, "grasp the shoe")
     # Grasp at the toe-heel midpoint, 15 mm below the top surface (height W = 0.10 as it lies), yaw of eq. 5.
@@ -62,7 +72,7 @@ def test_first_shoe_grasp_and_placement() -> None:
     yaw = math.atan2(grasp[1, 0], grasp[0, 0])
     assert math.sin(yaw - shoe.yaw) == pytest.approx(0.0, abs=1e-4)  # along the heel-toe axis (either way)
     release = _gripper_before(plan, "release the shoe")
-    kp = BOX.keypoints()
+    kp = scene_box.keypoints()
     target = kp["P_B"] + (kp["P_C"] - kp["P_B"]) / 3
     assert np.allclose(release[:2, 3], target[:2], atol=1e-4)
     # The shoe turned with the tool: its Z (sole -> upper, along -u now) must be -Y_box after the turn.
@@ -77,56 +87,60 @@ def test_first_shoe_grasp_and_placement() -> None:
             0.0,
         ]
     )
-    assert z_after @ BOX.y_axis == pytest.approx(-1.0, abs=1e-6)
+    assert z_after @ scene_box.y_axis == pytest.approx(-1.0, abs=1e-6)
     assert plan.expected_state is ShoeState.SIDE
     holds = [s for s in plan.steps if isinstance(s, GripperAction) and s.expect_holding]
     assert len(holds) == 1 and holds[0].close
 
 
-def test_second_shoe_needs_the_other_side_visible() -> None:
+def test_second_shoe_needs_the_other_side_visible(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene], scene_box: BoxPlacement) -> None:
     # A left shoe showing its outside and a right shoe showing its inside form a pair (eq. 7).
     ctx, (left,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
-    first = plan_pick_and_place_first(ctx, left)
+    first = plan_place_first(ctx, left)
     fx = first_shoe_x_axis(first)
     ctx2, (right,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.INSIDE, Handedness.RIGHT, yaw=-2.0))
-    second = plan_pick_and_place_second(ctx2, right, fx)
+    second = plan_place_second(ctx2, right, fx)
     release = _gripper_before(second, "release the shoe")
-    kp = BOX.keypoints()
+    kp = scene_box.keypoints()
     assert np.allclose(release[:2, 3], (kp["P_B"] + 2 * (kp["P_C"] - kp["P_B"]) / 3)[:2], atol=1e-4)
     assert first_shoe_x_axis(second) @ fx == pytest.approx(-1.0, abs=1e-6)
     # The same right shoe showing its outside would end with X along the first shoe's: refused.
     ctx3, (same,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE, Handedness.RIGHT, yaw=-2.0))
     with pytest.raises(SkillPlanningError, match="same side") as err:
-        plan_pick_and_place_second(ctx3, same, fx)
+        plan_place_second(ctx3, same, fx)
     assert err.value.status is SkillStatus.PRECONDITION_FAILURE
 
 
-def test_contact_place_over_wall_c() -> None:
+def test_contact_place_over_wall_c(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene], scene_box: BoxPlacement) -> None:
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.TOP))
     fx = np.array([1.0, 0.0, 0.0])
     plan = plan_contact_place(ctx, shoe, fx, offset_m=0.012)
     release = _gripper_before(plan, "release the shoe")
-    p_c = BOX.keypoints()["P_C"]
-    assert np.allclose(release[:2, 3], (p_c + 0.012 * BOX.y_axis)[:2], atol=1e-4)
+    p_c = scene_box.keypoints()["P_C"]
+    assert np.allclose(release[:2, 3], (p_c + 0.012 * scene_box.y_axis)[:2], atol=1e-4)
     # Sole just above the rim: TCP = rim + (H - grasp depth) + rim gap.
     assert release[2, 3] == pytest.approx(p_c[2] + shoe.height - 0.015 + 0.004, abs=1e-4)
     assert first_shoe_x_axis(plan) @ fx == pytest.approx(-1.0, abs=1e-6)
     assert _step(plan, "lower into place").contact
 
 
-def test_contact_place_heads_along_the_box_whatever_the_first_shoes_estimated_yaw() -> None:
+def test_contact_place_heads_along_the_box_whatever_the_first_shoes_estimated_yaw(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene], scene_box: BoxPlacement) -> None:
     """The first shoe says which way round; the box, measured better, says the heading."""
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.TOP))
     for skew in (-0.08, 0.08):
         fx = np.array([np.cos(skew), np.sin(skew), 0.0])  # a first shoe perceived 4.6 deg off the box axis
         x_after = first_shoe_x_axis(plan_contact_place(ctx, shoe, fx))
-        assert x_after @ -BOX.x_axis == pytest.approx(1.0, abs=1e-6)
+        assert x_after @ -scene_box.x_axis == pytest.approx(1.0, abs=1e-6)
     x_after = first_shoe_x_axis(plan_contact_place(ctx, shoe, -fx))
-    assert x_after @ BOX.x_axis == pytest.approx(1.0, abs=1e-6)
+    assert x_after @ scene_box.x_axis == pytest.approx(1.0, abs=1e-6)
 
 
 @pytest.mark.parametrize("want", [VisibleSide.INSIDE, VisibleSide.OUTSIDE])
-def test_push_direction_follows_the_wanted_side(want: VisibleSide) -> None:
+def test_push_direction_follows_the_wanted_side(
+        want: VisibleSide, context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.BOTTOM))
     plan = plan_push(ctx, shoe, want)
     push = _step(plan, "push across the shoe")
@@ -140,7 +154,8 @@ def test_push_direction_follows_the_wanted_side(want: VisibleSide) -> None:
 
 
 @pytest.mark.parametrize("want", [VisibleSide.INSIDE, VisibleSide.OUTSIDE])
-def test_topple_top_tips_towards_the_other_face(want: VisibleSide) -> None:
+def test_topple_top_tips_towards_the_other_face(
+        want: VisibleSide, context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.TOP))
     plan = plan_topple_top(ctx, shoe, want)
     arc = _step(plan, "rotate the gripper about its base")
@@ -153,7 +168,8 @@ def test_topple_top_tips_towards_the_other_face(want: VisibleSide) -> None:
     assert plan.expected_state is ShoeState.SIDE and plan.expected_visible is want
 
 
-def test_topple_side_tips_towards_the_sole_and_refuses_the_upper() -> None:
+def test_topple_side_tips_towards_the_sole_and_refuses_the_upper(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
     plan = plan_topple_side(ctx, shoe)
     arc = _step(plan, "rotate the gripper about its base")
@@ -166,10 +182,11 @@ def test_topple_side_tips_towards_the_sole_and_refuses_the_upper() -> None:
         plan_topple_side(ctx, shoe, direction=to_upper)
 
 
-def test_wrong_state_is_a_precondition_failure() -> None:
+def test_wrong_state_is_a_precondition_failure(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     ctx, (top,) = context(shoe_in_scene(ShoeState.TOP))
     for call in (
-        lambda: plan_pick_and_place_first(ctx, top),
+        lambda: plan_place_first(ctx, top),
         lambda: plan_push(ctx, top, VisibleSide.INSIDE),
         lambda: plan_topple_side(ctx, top),
     ):
@@ -178,37 +195,67 @@ def test_wrong_state_is_a_precondition_failure() -> None:
         assert err.value.status is SkillStatus.PRECONDITION_FAILURE
 
 
-def test_unreachable_box_is_a_planning_failure() -> None:
+def test_unreachable_box_is_a_planning_failure(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     far = BoxPlacement((1.3, 0.3, 0.0), 0.0, (0.30, 0.22, 0.11))
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE), box=far)
     with pytest.raises(SkillPlanningError, match="unreachable") as err:
-        plan_pick_and_place_first(ctx, shoe)
+        plan_place_first(ctx, shoe)
     assert err.value.status is SkillStatus.PLANNING_FAILURE
 
 
-def test_nan_perception_is_refused() -> None:
+def test_nan_perception_is_refused(context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
     kp = shoe.keypoints.copy()
     kp[0, 0] = np.nan
     with pytest.raises(SkillPlanningError, match="NaN") as err:
-        plan_pick_and_place_first(ctx, replace(shoe, keypoints=kp))
+        plan_place_first(ctx, replace(shoe, keypoints=kp))
     assert err.value.status is SkillStatus.PRECONDITION_FAILURE
     with pytest.raises(SkillPlanningError, match="q_current"):
         plan_topple_side(replace(ctx, q_current=np.full(6, np.nan)), shoe)
 
 
-def test_registry_names_every_planner() -> None:
-    assert set(SKILLS) == {
-        "pick_and_place_first",
-        "pick_and_place_second",
-        "contact_place",
-        "push",
-        "topple_side",
-        "topple_top",
-    }
+def test_every_registry_record_plans_its_own_skill_from_its_own_params_type(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
+    """A record's planner, called as the station calls it (the record's params from the tree's), makes a plan
+    named as the skill, for a shoe in the state the record says it takes."""
+    tree = {"speed_scale": 0.5, "grip_pressure": 0.7, "contact_offset_m": 0.012, "side_topple": "paper"}
+    assert set(SKILLS) == {"push", "topple_side", "topple_top", "place_first", "place_second", "contact_place",
+                           "go_home"}
+    for name, spec in SKILLS.items():
+        state = spec.state or ShoeState.SIDE
+        second = spec.selection is Selection.LAST_INTO_BOX
+        side = None if state is not ShoeState.SIDE else VisibleSide.INSIDE if second else VisibleSide.OUTSIDE
+        if second:  # a right shoe showing the side opposite the first one's (test_second_shoe_needs_...)
+            ctx, (shoe,) = context(shoe_in_scene(state, side, Handedness.RIGHT, yaw=-2.0))
+            ctx1, (left,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
+            first_x = first_shoe_x_axis(plan_place_first(ctx1, left))
+        else:
+            ctx, (shoe,) = context(shoe_in_scene(state, side))
+            first_x = None
+        want = VisibleSide.INSIDE if spec.outcome.side is SideAfter.CHOSEN else None
+        params = spec.params_from(tree)
+        assert isinstance(params, spec.params_type)
+        assert params.speed_scale == 0.5, name  # every planner gets the tree's speed
+        plan = spec.plan(ctx, SkillRequest(None if spec.state is None else shoe, want, first_x), params)
+        assert plan.skill == name
+        assert plan.expected_state is spec.outcome.state, name
 
 
-def test_topple_params_left_unset_take_the_calibrated_defaults() -> None:
+def test_a_record_that_needs_a_shoe_refuses_a_request_without_one(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
+    ctx, _ = context(shoe_in_scene(ShoeState.BOTTOM))
+    for name, spec in SKILLS.items():
+        if spec.selection is Selection.NONE:
+            continue
+        with pytest.raises(SkillPlanningError, match=f"{name}: no shoe") as err:
+            spec.plan(ctx, SkillRequest(), spec.params_from(
+                {"speed_scale": 1.0, "grip_pressure": 1.0, "contact_offset_m": 0.01, "side_topple": "auto"}))
+        assert err.value.status is SkillStatus.PRECONDITION_FAILURE
+
+
+def test_topple_params_left_unset_take_the_calibrated_defaults(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     from skills.params import SIDE_TOPPLE, TOP_TOPPLE, ToppleParams
 
     assert (
@@ -224,7 +271,8 @@ def test_topple_params_left_unset_take_the_calibrated_defaults() -> None:
     assert SIDE_TOPPLE.overshoot != TOP_TOPPLE.overshoot
 
 
-def test_topple_side_turns_a_slender_section_further_onto_its_flat_face() -> None:
+def test_topple_side_turns_a_slender_section_further_onto_its_flat_face(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     """A shoe lying on its side 125 mm across and 74 mm up (a high heel) gets the slender rotation:
     contact further in, pressed deeper, turned further; a squat one (sports, 108 x 100) the paper's."""
     from skills.params import SIDE_DEFAULTS, SLENDER_SIDE_DEFAULTS, ToppleParams
@@ -246,7 +294,8 @@ def test_topple_side_turns_a_slender_section_further_onto_its_flat_face() -> Non
     assert explicit.notes["overshoot"] == pytest.approx(0.3)  # a caller's value wins over the defaults
 
 
-def test_the_shoe_types_side_rotation_overrides_the_sections_choice() -> None:
+def test_the_shoe_types_side_rotation_overrides_the_sections_choice(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     """``ToppleParams.side_rotation`` (a tree's side_topple): paper or slender whatever the section; auto by it."""
     from skills.params import SIDE_DEFAULTS, SLENDER_SIDE_DEFAULTS, SideRotation, ToppleParams
     from skills.topple import side_defaults

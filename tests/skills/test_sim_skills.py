@@ -20,7 +20,7 @@ from cell.bench.skill_cell import sim_cell
 from domain.perceived import PerceivedShoe
 from domain.scene import ShoeState, VisibleSide
 from skills.contact_place import plan_contact_place
-from skills.place import first_shoe_x_axis, plan_pick_and_place_first, plan_pick_and_place_second
+from skills.place import first_shoe_x_axis, plan_place_first, plan_place_second
 from skills.plan import MotionPlan, SkillContext
 from skills.push import plan_push
 from skills.results import SkillPlanningError, SkillStatus
@@ -94,11 +94,12 @@ def test_side_side_pair_is_packed_by_pick_and_place(shoe_type: str) -> None:
     packed = 0
     for seed in SEEDS:
         cell = sim_cell(shoe_type, "side+side-io", seed=seed)
-        first, r1 = cell.run(plan_pick_and_place_first, "left")
+        first, r1 = cell.run(plan_place_first, "left")
         assert r1.ok, r1.message
-        second_for = (
-            lambda f: lambda ctx, shoe: plan_pick_and_place_second(ctx, shoe, first_shoe_x_axis(f))
-        )(first)
+
+        def second_for(ctx, shoe, first=first):  # type: ignore[no-untyped-def]
+            return plan_place_second(ctx, shoe, first_shoe_x_axis(first))
+
         _, r2 = cell.run(second_for, "right")
         assert r2.ok, r2.message
         assert cell.truth("left").in_box and cell.truth("right").in_box

@@ -26,7 +26,7 @@ def test_joint_moves_respect_limits_at_1ms(speed_scale: float) -> None:
     for q0, q1 in _random_pairs(6):
         prof = joint_profile(q0, q1, speed_scale=speed_scale)
         t = np.arange(0.0, prof.duration, 0.001)
-        q, qd, qdd = sample_profile(prof, t)
+        _q, qd, qdd = sample_profile(prof, t)
         assert np.all(np.abs(qd) <= v + TOL)
         assert np.all(np.abs(qdd) <= a + TOL)
         jerk = np.diff(qdd, axis=0) / 0.001

@@ -4,49 +4,57 @@ from __future__ import annotations
 
 import itertools
 import time
+from typing import TYPE_CHECKING
 
 import py_trees
 import pytest
 
 from behaviours import decisions
 from domain.perceived import Perception
-from domain.scene import ShoeState, VisibleSide
-from tests.behaviours.fakes import (
-    PAPER_TOPPLES_CONTACT,
-    PAPER_TOPPLES_NO_CONTACT,
-    FakeSkills,
-    FakeWorld,
-    Shoe,
-    StaticSource,
-    install,
-    perceived,
-    tick_until_done,
-)
+from domain.scene import COMBINATIONS, ShoeState, VisibleSide
 from trees.builder import build_tree
 from trees.loader import available_trees, load_tree
 
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from behaviours.world_model import PackProgress
+    from domain.perceived import PerceivedShoe
+    from tests.fakes import FakeSkills, FakeWorld, Shoe, StaticSource
+
+    RunTree = Callable[..., tuple[py_trees.behaviour.Behaviour, PackProgress, FakeSkills]]
+
 Status = py_trees.common.Status
-COMBOS = tuple(PAPER_TOPPLES_CONTACT)
+COMBOS = COMBINATIONS  # every combination the paper's toppling tables count
 
 
-def run(world: FakeWorld, tree: str = "sports", skills: FakeSkills | None = None, **changes: object):
-    spec = load_tree(tree, overrides=changes)
-    skills = skills or FakeSkills(world)
-    progress = install(world, skills, **{k: v for k, v in spec.params.to_json().items()})
-    root = build_tree(spec)
-    tick_until_done(root)
-    return root, progress, skills
+@pytest.fixture
+def run(fake_skills: type[FakeSkills], install: Callable[..., PackProgress],
+        tick_until_done: Callable[..., int]) -> RunTree:
+    """``run(world, tree="sports", skills=None, **changes)``: tick the tree on the fakes until it ends."""
+
+    def run_tree(world: FakeWorld, tree: str = "sports", skills: FakeSkills | None = None, **changes: object):
+        spec = load_tree(tree, overrides=changes)
+        skills = skills or fake_skills(world)
+        progress = install(world, skills, **{k: v for k, v in spec.params.to_json().items()})
+        root = build_tree(spec)
+        tick_until_done(root)
+        return root, progress, skills
+
+    return run_tree
 
 
 @pytest.mark.parametrize("combo", COMBOS)
 @pytest.mark.parametrize("contact", [True, False])
-def test_each_combination_packs_with_the_papers_toppling_count(combo: str, contact: bool) -> None:
-    world = FakeWorld.of(combo)
+def test_each_combination_packs_with_the_papers_toppling_count(
+        combo: str, contact: bool, run: RunTree, fake_world: type[FakeWorld], paper_topples_contact: dict[str, int],
+        paper_topples_no_contact: dict[str, int]) -> None:
+    world = fake_world.of(combo)
     root, progress, _ = run(world, use_contact=contact)
     assert root.status == Status.SUCCESS, progress.failure
     assert world.packed
     assert progress.retries == 0
-    expected = (PAPER_TOPPLES_CONTACT if contact else PAPER_TOPPLES_NO_CONTACT)[combo]
+    expected = (paper_topples_contact if contact else paper_topples_no_contact)[combo]
     assert progress.toppling_count == expected
     skills = [s.skill for s in progress.steps]
     assert skills.count(decisions.CONTACT_PLACE) == (1 if contact and combo != "side+side-io" and
@@ -55,12 +63,12 @@ def test_each_combination_packs_with_the_papers_toppling_count(combo: str, conta
     assert all(s.result == "success" for s in progress.steps)
 
 
-def test_paper_totals() -> None:
+def test_paper_totals(run: RunTree, fake_world: type[FakeWorld]) -> None:
     totals = []
     for contact in (True, False):
         total = 0
         for combo in COMBOS:
-            world = FakeWorld.of(combo)
+            world = fake_world.of(combo)
             _, progress, _ = run(world, use_contact=contact)
             total += progress.toppling_count
         totals.append(total)
@@ -68,9 +76,10 @@ def test_paper_totals() -> None:
 
 
 @pytest.mark.parametrize("tree", available_trees())
-def test_every_shipped_tree_packs_top_bottom_and_same_sides(tree: str) -> None:
+def test_every_shipped_tree_packs_top_bottom_and_same_sides(
+        tree: str, run: RunTree, fake_world: type[FakeWorld]) -> None:
     for combo in ("top+bottom", "side+side-same"):
-        world = FakeWorld.of(combo)
+        world = fake_world.of(combo)
         root, progress, _ = run(world, tree=tree)
         assert root.status == Status.SUCCESS and world.packed, progress.failure
 
@@ -96,65 +105,67 @@ def contact_lands_bottom_in_box(world: FakeWorld, shoe: Shoe, step: decisions.St
     shoe.state, shoe.visible, shoe.in_box = ShoeState.BOTTOM, None, True
 
 
-def test_over_rotated_topple_that_gives_inside_outside_is_no_retry() -> None:
-    world = FakeWorld.of("side+side-same", faults={0: over_rotate})
+def test_over_rotated_topple_that_gives_inside_outside_is_no_retry(run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("side+side-same", faults={0: over_rotate})
     root, progress, _ = run(world, tree="high_heel")
     assert root.status == Status.SUCCESS and world.packed
     assert progress.retries == 0 and progress.toppling_count == 1
     assert [s.skill for s in progress.steps] == ["topple_side", "place_first", "place_second"]
 
 
-def test_topple_without_effect_is_retried_and_counted() -> None:
-    world = FakeWorld.of("top+top", faults={0: no_effect})
+def test_topple_without_effect_is_retried_and_counted(run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("top+top", faults={0: no_effect})
     root, progress, _ = run(world)
     assert root.status == Status.SUCCESS and world.packed
     assert progress.retries == 1 and progress.toppling_count == 2
 
 
-def test_first_shoe_dropped_on_the_table_is_picked_again() -> None:
-    world = FakeWorld.of("top+side", faults={0: dropped_on_table})
+def test_first_shoe_dropped_on_the_table_is_picked_again(run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("top+side", faults={0: dropped_on_table})
     root, progress, _ = run(world)
     assert root.status == Status.SUCCESS and world.packed
     assert [s.skill for s in progress.steps] == ["place_first", "place_first", "contact_place"]
     assert progress.retries == 1
 
 
-def test_contact_drop_that_falls_back_on_the_table_is_tried_again() -> None:
-    world = FakeWorld.of("top+side", faults={1: contact_lands_on_table_top})
+def test_contact_drop_that_falls_back_on_the_table_is_tried_again(run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("top+side", faults={1: contact_lands_on_table_top})
     root, progress, _ = run(world)
     assert root.status == Status.SUCCESS and world.packed
     assert [s.skill for s in progress.steps][-2:] == ["contact_place", "contact_place"]
 
 
-def test_contact_drop_landing_bottom_in_the_box_fails_with_a_reason_and_goes_home() -> None:
-    world = FakeWorld.of("top+side", faults={1: contact_lands_bottom_in_box})
+def test_contact_drop_landing_bottom_in_the_box_fails_with_a_reason_and_goes_home(
+        run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("top+side", faults={1: contact_lands_bottom_in_box})
     root, progress, skills = run(world)
     assert root.status == Status.FAILURE
     assert "box holds" in (progress.failure or "")
     assert skills.planned[-1].skill == decisions.GO_HOME
 
 
-def test_retries_per_step_are_bounded() -> None:
-    world = FakeWorld.of("side+bottom", faults={n: no_effect for n in range(20)})
+def test_retries_per_step_are_bounded(run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("side+bottom", faults={n: no_effect for n in range(20)})
     root, progress, skills = run(world)
     assert root.status == Status.FAILURE
     assert "push(bottom->inside) did not achieve its goal after 3 retries" in (progress.failure or "")
     assert [s.skill for s in skills.planned] == ["push"] * 3 + ["go_home"]
 
 
-def test_retries_per_pair_are_bounded() -> None:
+def test_retries_per_pair_are_bounded(run: RunTree, fake_world: type[FakeWorld]) -> None:
     # no step exceeds its own limit (2), but the fifth retry exceeds the pair's limit (4)
     faults = {0: no_effect, 2: no_effect, 4: dropped_on_table, 6: dropped_on_table, 7: dropped_on_table}
-    world = FakeWorld.of("bottom+bottom", faults=faults)
+    world = fake_world.of("bottom+bottom", faults=faults)
     root, progress, _ = run(world)
     assert root.status == Status.FAILURE
     assert "retries exceed the pair's limit" in (progress.failure or "")
     assert progress.retries == 5
 
 
-def test_planning_refusals_are_bounded_retries() -> None:
-    world = FakeWorld.of("top+side")
-    skills = FakeSkills(world, refuse=lambda step: step.skill == decisions.PLACE_FIRST)
+def test_planning_refusals_are_bounded_retries(
+        fake_skills: type[FakeSkills], run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("top+side")
+    skills = fake_skills(world, refuse=lambda step: step.skill == decisions.PLACE_FIRST)
     root, progress, _ = run(world, skills=skills)
     assert root.status == Status.FAILURE
     assert "place_first(side-inside) did not achieve its goal" in (progress.failure or "")
@@ -162,20 +173,24 @@ def test_planning_refusals_are_bounded_retries() -> None:
     assert progress.toppling_count == 0
 
 
-def test_a_scene_without_a_pair_fails_with_the_count() -> None:
+def test_a_scene_without_a_pair_fails_with_the_count(
+        install: Callable[..., PackProgress], tick_until_done: Callable[..., int], static_source: type[StaticSource],
+        fake_skills: type[FakeSkills], perceived: Callable[..., PerceivedShoe]) -> None:
     lone = Perception(shoes=(perceived(ShoeState.TOP, None, 0.5, 0.0),))
     spec = load_tree("sports")
-    progress = install(source=StaticSource(lone), skills=FakeSkills())
+    progress = install(source=static_source(lone), skills=fake_skills())
     root = build_tree(spec)
     tick_until_done(root)
     assert root.status == Status.FAILURE
     assert progress.failure == "expected a pair of shoes, perceived 1 on the table and 0 in the box"
 
 
-def test_perception_failures_are_bounded() -> None:
+def test_perception_failures_are_bounded(
+        static_source: type[StaticSource], install: Callable[..., PackProgress], tick_until_done: Callable[..., int],
+        fake_skills: type[FakeSkills]) -> None:
     spec = load_tree("sports")
-    source = StaticSource(Perception(problems=("box not found",)))
-    progress = install(source=source, skills=FakeSkills())
+    source = static_source(Perception(problems=("box not found",)))
+    progress = install(source=source, skills=fake_skills())
     root = build_tree(spec)
     tick_until_done(root)
     assert root.status == Status.FAILURE
@@ -193,14 +208,16 @@ def situations():
 
 
 @pytest.mark.parametrize("contact", [True, False])
-def test_tree_chooses_the_same_first_step_as_the_reference_in_every_situation(contact: bool) -> None:
+def test_tree_chooses_the_same_first_step_as_the_reference_in_every_situation(
+        contact: bool, fake_skills: type[FakeSkills], install: Callable[..., PackProgress],
+        perceived: Callable[..., PerceivedShoe], static_source: type[StaticSource]) -> None:
     spec = load_tree("sports", overrides={"use_contact": contact})
     for in_box, states in situations():
         box = tuple(perceived(s, v, 0.55, 0.27) for s, v in states[:in_box])
         table = tuple(perceived(s, v, 0.45 + 0.2 * i, -0.2) for i, (s, v) in enumerate(states[in_box:]))
         perception = Perception(shoes=table, shoes_in_box=box)
-        skills = FakeSkills()
-        progress = install(source=StaticSource(perception), skills=skills, use_contact=contact)
+        skills = fake_skills()
+        progress = install(source=static_source(perception), skills=skills, use_contact=contact)
         root = build_tree(spec)
         tree = py_trees.trees.BehaviourTree(root)
         tree.setup(timeout=5.0)
@@ -221,10 +238,11 @@ def test_tree_chooses_the_same_first_step_as_the_reference_in_every_situation(co
             assert skills.planned[0].signature == expected.signature, (in_box, states)
 
 
-def test_a_contact_drop_that_keeps_missing_hands_the_pair_to_the_toppling_path() -> None:
+def test_a_contact_drop_that_keeps_missing_hands_the_pair_to_the_toppling_path(
+        run: RunTree, fake_world: type[FakeWorld]) -> None:
     # Every contact drop falls back on the table; after its retries the pair goes on without the contact
     # method: the top shoe is toppled to its side and placed like a side shoe.
-    world = FakeWorld.of("top+side", faults={n: contact_lands_on_table_top for n in range(1, 4)})
+    world = fake_world.of("top+side", faults={n: contact_lands_on_table_top for n in range(1, 4)})
     root, progress, _ = run(world)
     assert root.status == Status.SUCCESS and world.packed
     skills = [s.skill for s in progress.steps]

@@ -16,6 +16,18 @@ length_mm: 255.0
 mass_g: 255.0
 default_box: high_heel
 stable_states: [top, side]
+nominal_size_mm: [255, 80, 130]    # what synthetic training scenes draw (length, width, height); see docs/simulator.md
+appearance:                        # what the simulated camera draws (docs/simulator.md, "appearance")
+  colours_rgb: {upper: [20, 20, 25], sole: [120, 30, 30], lining: [200, 170, 150]}
+  toe: pointed
+  heel: raised
+  heel_post: true
+  sole_band: 0.14
+  tread: true
+  collar_opening: [0.30, 0.25, 0.32]
+  laces: false
+  # both profiles show the raised heel's arch: only a faint shade tells inside from outside (as in the paper)
+  side_cue: {inside_arch_rise: 0.0, inside_shade: 0.80}
 section:
   sole_mm: [[-25, 0], [25, 0], [30.6, 7], [-30.6, 7]]
   upper_mm: [[-30.6, 7], [30.6, 7], [37, 15], [37, 92], [31, 110], [16, 121], [0, 125], [-16, 121], [-31, 110], [-37, 92], [-37, 15]]

@@ -5,6 +5,17 @@ length_mm: 290.0
 mass_g: 398.0
 default_box: leather
 stable_states: [top, side]
+nominal_size_mm: [290, 105, 115]   # what synthetic training scenes draw (length, width, height); see docs/simulator.md
+appearance:                        # what the simulated camera draws (docs/simulator.md, "appearance")
+  colours_rgb: {upper: [90, 55, 30], sole: [45, 35, 30], lining: [150, 110, 80]}
+  toe: round
+  heel: flat
+  heel_post: false
+  sole_band: 0.24
+  tread: true
+  collar_opening: [0.20, 0.10, 0.28]
+  laces: false
+  side_cue: {inside_arch_rise: 0.28, inside_shade: 0.92, outside_mark_rgb: [165, 120, 70]}
 section:
   sole_mm: [[-52, 0], [52, 0], [52, 22], [-52, 22]]
   upper_mm: [[-52, 22], [52, 22], [50, 55], [42, 84], [28, 104], [0, 116], [-28, 104], [-42, 84], [-50, 55]]

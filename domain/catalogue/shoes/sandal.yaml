@@ -5,6 +5,16 @@ length_mm: 266.5
 mass_g: 235.0
 default_box: sandal
 stable_states: [top, side, bottom]
+nominal_size_mm: [266.5, 100, 75]  # what synthetic training scenes draw (length, width, height); see docs/simulator.md
+appearance:                        # what the simulated camera draws (docs/simulator.md, "appearance")
+  colours_rgb: {upper: [150, 110, 70], sole: [60, 50, 40], lining: [205, 180, 140]}
+  toe: round
+  heel: flat
+  heel_post: false
+  sole_band: 0.18
+  tread: true
+  straps: [0.30, 0.62, 0.76]       # open upper: the footbed shows between straps at these points heel->toe
+  side_cue: {inside_arch_rise: 0.22, inside_shade: 0.92, outside_mark_rgb: [215, 190, 60]}
 section:
   # The EVA sole's lower edge is chamfered (0.5 x 3 mm): the side state is shallow, so a push from
   # the bottom state sometimes rolls on through the side to the top (the paper's over-roll).

@@ -5,6 +5,17 @@ length_mm: 281.0
 mass_g: 245.0
 default_box: sports
 stable_states: [top, side, bottom]
+nominal_size_mm: [281, 105, 125]   # what synthetic training scenes draw (length, width, height); see docs/simulator.md
+appearance:                        # what the simulated camera draws (docs/simulator.md, "appearance")
+  colours_rgb: {upper: [200, 60, 50], sole: [235, 235, 230], lining: [40, 40, 45]}
+  toe: round
+  heel: flat
+  heel_post: false
+  sole_band: 0.24
+  tread: true
+  collar_opening: [0.20, 0.11, 0.30]
+  laces: true
+  side_cue: {inside_arch_rise: 0.30, inside_shade: 0.92, outside_mark_rgb: [245, 245, 240]}
 section:
   # Silhouette seen along heel->toe, shoe frame (y across, z up from the sole), mm; convex parts.
   sole_mm: [[-50, 0], [50, 0], [50, 28], [-50, 28]]

@@ -144,9 +144,9 @@ def test_state_published_periodically_without_change(rig: Rig) -> None:
 
 
 def test_no_controller_is_an_error() -> None:
-    with open_session(loopback_config()) as lonely:
-        with pytest.raises(CellControlError, match="no cell controller answered"):
-            send_command(lonely, KEYS, "start", timeout=0.3)
+    with (open_session(loopback_config()) as lonely,
+          pytest.raises(CellControlError, match="no cell controller answered")):
+        send_command(lonely, KEYS, "start", timeout=0.3)
 
 
 def test_server_lifecycle_misuse() -> None:

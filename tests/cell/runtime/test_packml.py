@@ -53,8 +53,8 @@ ALL_PAIRS = [(s, c) for s in State for c in Command]
 
 def test_seventeen_states_nine_commands() -> None:
     assert len(State) == 17 and len(Command) == 9
-    assert ACTING_STATES | WAIT_STATES == set(State)
-    assert WAIT_STATES == {S.STOPPED, S.IDLE, S.COMPLETE, S.HELD, S.SUSPENDED, S.ABORTED}
+    assert set(State) == ACTING_STATES | WAIT_STATES
+    assert {S.STOPPED, S.IDLE, S.COMPLETE, S.HELD, S.SUSPENDED, S.ABORTED} == WAIT_STATES
     assert dict(STATE_COMPLETE) == EXPECTED_SC
 
 

@@ -82,7 +82,7 @@ def test_misuse_is_refused_with_a_reason(tmp_path: Path) -> None:
 def test_bad_files(tmp_path: Path) -> None:
     junk = tmp_path / "junk.sqlite3"
     junk.write_bytes(b"this is not sqlite at all" * 100)
-    with pytest.raises(ProductionLogError, match="junk.sqlite3 is not a usable production log"):
+    with pytest.raises(ProductionLogError, match=r"junk\.sqlite3 is not a usable production log"):
         ProductionLog(junk)
     with pytest.raises(ProductionLogError, match="no production log at"):
         ProductionLog(tmp_path / "missing.sqlite3", create=False)

@@ -1,9 +1,13 @@
 """The simulated D415: aligned colour/depth, true table depth, raised objects, labels from the 3D scene."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
+import pytest
 
+from domain.catalogue import CatalogueError, ShoeModel, load_shoe
+from domain.catalogue.loader import CATALOGUE_DIR
 from domain.scene import (
     DEFAULT_BOX_CENTER,
     BoxPlacement,
@@ -63,7 +67,7 @@ def test_labels_come_from_the_scene_keypoints() -> None:
 def test_noise_holes_and_speed() -> None:
     r = Renderer(seed=3)
     scene = _scene(ShoeState.SIDE, VisibleSide.INSIDE)
-    color, depth = r.render(scene)
+    _, depth = r.render(scene)
     assert (depth == 0).any()  # holes
     table = depth[400:470, 20:200].astype(float)
     table = table[table > 0]
@@ -79,10 +83,10 @@ def _pixels_of(color: np.ndarray, rgb: tuple[float, float, float], tol: float = 
 def test_inside_and_outside_faces_differ_and_both_flanks_show_from_above() -> None:
     # the cues eq. s1 needs: the lateral face carries its mark, the medial one the arch, and from
     # above both flanks are drawn (a top-state shoe shows its inside and its outside)
-    from hal.sim.render import STYLES, _mix, _scale
+    from hal.sim.render import _mix, _scale
 
-    style = STYLES["leather"]
-    assert style.accent is not None
+    style = load_shoe("leather").appearance
+    assert style.outside_mark is not None
     r = Renderer(noise=False)
 
     def leather(state: ShoeState, side: VisibleSide | None) -> tuple[np.ndarray, int]:
@@ -95,10 +99,79 @@ def test_inside_and_outside_faces_differ_and_both_flanks_show_from_above() -> No
 
     outside_up, outside_area = leather(ShoeState.SIDE, VisibleSide.OUTSIDE)
     inside_up, inside_area = leather(ShoeState.SIDE, VisibleSide.INSIDE)
-    assert _pixels_of(outside_up, style.accent) > 100
-    assert _pixels_of(inside_up, style.accent) == 0
+    assert _pixels_of(outside_up, style.outside_mark) > 100
+    assert _pixels_of(inside_up, style.outside_mark) == 0
     # the arch: the medial face is cut away under it, the table shows through
     assert inside_area < 0.96 * outside_area, (inside_area, outside_area)
     top, _ = leather(ShoeState.TOP, None)
-    assert _pixels_of(top, _mix(style.upper, style.accent, 0.6)) > 100  # lateral flank
-    assert _pixels_of(top, _scale(style.upper, 0.85 * style.medial_shade)) > 100  # medial flank
+    assert _pixels_of(top, _mix(style.upper, style.outside_mark, 0.6)) > 100  # lateral flank
+    assert _pixels_of(top, _scale(style.upper, 0.85 * style.inside_shade)) > 100  # medial flank
+
+
+def _copy_of(tmp_path: Path, type_name: str, new_name: str, replace: tuple[str, str] | None = None) -> Path:
+    """A catalogue shoe file saved as another type (optionally with one text replaced), beside its box."""
+    text = (CATALOGUE_DIR / "shoes" / f"{type_name}.yaml").read_text()
+    text = text.replace(f"name: {type_name}\n", f"name: {new_name}\n", 1)
+    if replace is not None:
+        assert replace[0] in text
+        text = text.replace(*replace)
+    path = tmp_path / f"{new_name}.yaml"
+    path.write_text(text)
+    return path
+
+
+def _drawn(shoes: list[ShoeModel], shoe_type: str, state: ShoeState = ShoeState.TOP) -> np.ndarray:
+    """The test scene with one ``shoe_type`` shoe, drawn by a fresh renderer (the box colour is drawn from
+    the renderer's stream even without noise, so every comparison starts the stream anew)."""
+    scene = _scene(state, None if state is not ShoeState.SIDE else VisibleSide.OUTSIDE)
+    shoe = dataclasses.replace(scene.shoes[0], shoe_type=shoe_type)
+    color, _ = Renderer(noise=False, shoes=shoes).render(dataclasses.replace(scene, shoes=(shoe,)))
+    return color
+
+
+def test_the_renderer_draws_a_type_from_the_appearance_in_its_model(tmp_path: Path) -> None:
+    # a type known only from its own file is drawn with that file's colours, not the catalogue's
+    blue = _copy_of(tmp_path, "sports", "blue_runner", ("upper: [200, 60, 50]", "upper: [30, 60, 220]"))
+    model = load_shoe(blue)
+    assert model.appearance.upper == (30.0, 60.0, 220.0)
+    blue_image = _drawn([model], "blue_runner")
+    red_image = _drawn([model], "sports")
+    assert _pixels_of(blue_image, model.appearance.upper) > 200
+    assert _pixels_of(red_image, model.appearance.upper) == 0
+    assert _pixels_of(red_image, load_shoe("sports").appearance.upper) > 200
+    assert ((blue_image != red_image).any(axis=-1)).sum() > 200
+
+
+def test_same_appearance_draws_the_same_pixels_whatever_the_type_is_called(tmp_path: Path) -> None:
+    # what is drawn depends on the data only, never on the type's name
+    for type_name in ("high_heel", "sandal"):
+        model = load_shoe(_copy_of(tmp_path, type_name, f"renamed_{type_name}"))
+        for state in (ShoeState.TOP, ShoeState.SIDE, ShoeState.BOTTOM):
+            assert np.array_equal(_drawn([model], model.name, state), _drawn([], type_name, state))
+
+
+def test_a_type_the_renderer_cannot_find_is_an_error_naming_the_file_not_another_type() -> None:
+    with pytest.raises(CatalogueError) as info:
+        _drawn([], "ankle_boot")
+    message = str(info.value)
+    assert "ankle_boot.yaml" in message and "no such shoe file" in message and "Renderer(shoes=" in message
+
+
+@pytest.mark.parametrize(("old", "new"), [
+    ("toe: round", "toe: pointed"),
+    ("heel_post: false", "heel_post: true\n  heel: raised"),
+    ("tread: true", "tread: false"),
+    ("laces: true", "laces: false"),
+    ("inside_shade: 0.92", "inside_shade: 0.7"),
+])
+def test_every_appearance_key_changes_the_drawing(tmp_path: Path, old: str, new: str) -> None:
+    text = (CATALOGUE_DIR / "shoes" / "sports.yaml").read_text()
+    if "heel: raised" in new:
+        text = text.replace("  heel: flat\n", "")
+    text = text.replace("name: sports\n", "name: variant\n").replace(old, new)
+    path = tmp_path / "variant.yaml"
+    path.write_text(text)
+    variant = [load_shoe(path)]
+    changed = any(not np.array_equal(_drawn(variant, "variant", state), _drawn([], "sports", state))
+                  for state in (ShoeState.TOP, ShoeState.SIDE, ShoeState.BOTTOM))
+    assert changed, f"{old!r} -> {new!r} drew the same pixels"

@@ -105,7 +105,7 @@ def test_checks_of_the_packed_arrangement() -> None:
     world = make_world()
     world.reset("side+side-io")
     box = world.box
-    length, width, height = box.size
+    _length, width, _height = box.size
     y_b = box.center[1] + width / 2
     y_c = box.center[1] - width / 2
     shoe = world.shoe_model
@@ -165,3 +165,21 @@ def test_a_first_shoe_the_drop_moves_out_of_the_box_is_no_longer_counted_in_it(
     assert thrown, "the drop did not simulate the first shoe"
     assert world.snapshot().shoes[first].in_box is False
     assert world.checks()["both_in_box"] is False
+
+
+def test_a_commanded_tcp_path_is_projected_into_the_section_as_the_finger_path() -> None:
+    """hal.sim.world.section_finger_path: y along u, height above the table, phi = tool tilt (0 = down)."""
+    from hal.sim.world import section_finger_path
+
+    u = np.array([0.0, 1.0, 0.0])
+    poses = np.repeat(np.eye(4)[None], 3, axis=0)
+    poses[:, :3, :3] = np.diag([1.0, -1.0, -1.0])  # tool z straight down
+    poses[:, :3, 3] = [[0.5, 0.1, 0.30], [0.5, 0.2, 0.25], [0.5, 0.2, 0.25]]
+    tilt = 0.3  # the last sample tilted about world x: the tool axis leans towards +y
+    c, s = np.cos(tilt), np.sin(tilt)
+    poses[2, :3, 2] = [0.0, s, -c]
+    path = section_finger_path(np.array([1.0, 1.5, 2.0]), poses, u, table_z=0.05)
+    assert path.t.tolist() == [0.0, 0.5, 1.0]
+    assert path.y.tolist() == pytest.approx([0.1, 0.2, 0.2])
+    assert path.z.tolist() == pytest.approx([0.25, 0.20, 0.20])
+    assert path.phi.tolist() == pytest.approx([0.0, 0.0, tilt])

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
 
 import pytest
 import zenoh
@@ -13,18 +12,8 @@ from hal.sim.station import SimStation
 from hal.transport.clients import ZenohArm, ZenohCamera, ZenohGripper
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
-from tests.hal.transport.helpers import RecordingWorld
-
-
-@dataclass
-class Served:
-    station: SimStation
-    world: RecordingWorld
-    arm: ZenohArm
-    gripper: ZenohGripper
-    camera: ZenohCamera
-    keys: KeySpace
-    client_session: zenoh.Session
+from tests.hal.helpers import RecordingWorld
+from tests.hal.transport.helpers import Served
 
 
 @pytest.fixture
@@ -38,9 +27,9 @@ def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
     device.close()
 
 
-def _served(sessions: tuple[zenoh.Session, zenoh.Session], time_scale: float) -> Iterator[Served]:
+def _served(sessions: tuple[zenoh.Session, zenoh.Session], world: RecordingWorld,
+            time_scale: float) -> Iterator[Served]:
     device_session, client_session = sessions
-    world = RecordingWorld()
     keys = KeySpace("test")
     station = SimStation(world, time_scale=time_scale)
     servers = station.serve(device_session, keys)
@@ -57,12 +46,14 @@ def _served(sessions: tuple[zenoh.Session, zenoh.Session], time_scale: float) ->
 
 
 @pytest.fixture
-def served(sessions: tuple[zenoh.Session, zenoh.Session]) -> Iterator[Served]:
+def served(sessions: tuple[zenoh.Session, zenoh.Session],
+           recording_world: type[RecordingWorld]) -> Iterator[Served]:
     """A SimStation at infinite time scale behind servers, with connected clients."""
-    yield from _served(sessions, math.inf)
+    yield from _served(sessions, recording_world(), math.inf)
 
 
 @pytest.fixture
-def served_realtime(sessions: tuple[zenoh.Session, zenoh.Session]) -> Iterator[Served]:
+def served_realtime(sessions: tuple[zenoh.Session, zenoh.Session],
+                    recording_world: type[RecordingWorld]) -> Iterator[Served]:
     """The same at real time (for stops and concurrent requests)."""
-    yield from _served(sessions, 1.0)
+    yield from _served(sessions, recording_world(), 1.0)

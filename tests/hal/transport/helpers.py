@@ -1,98 +1,32 @@
-"""Shared pieces of the transport tests: a recording world, trajectories, the device process."""
+"""Shared pieces of the transport tests: what the ``served`` fixtures hand a test.
+
+Imported by ``tests/hal/transport/conftest.py``; the tests import ``Served`` from here only for their
+type annotations.
+"""
 
 from __future__ import annotations
 
-import os
-import selectors
-import signal
-import subprocess
-import sys
-import time
-from collections.abc import Sequence
-from pathlib import Path
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import numpy as np
-from numpy.typing import NDArray
+import zenoh
 
-from hal.messages import JointTrajectory
-from hal.sim.hooks import EmptyWorld
+from hal.sim.station import SimStation
+from hal.transport.clients import ZenohArm, ZenohCamera, ZenohGripper
+from hal.transport.keys import KeySpace
 
-REPO = Path(__file__).resolve().parents[3]
-DEVICES_COMMAND: tuple[str, ...] = (sys.executable, "-m", "cell", "devices", "--sim")
+if TYPE_CHECKING:
+    from tests.hal.helpers import RecordingWorld
 
 
-class RecordingWorld(EmptyWorld):
-    """An empty table that remembers every motion and gripper call it was told about."""
+@dataclass
+class Served:
+    """A simulated station behind its zenoh servers, the world it records into, and connected clients."""
 
-    def __init__(self) -> None:
-        super().__init__()
-        self.motions: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
-        self.gripper_calls: list[tuple[bool, NDArray[np.float64]]] = []
-
-    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> None:
-        self.motions.append((t.copy(), q.copy()))
-
-    def on_gripper(self, closed: bool, q: NDArray[np.float64]) -> bool:
-        self.gripper_calls.append((closed, q.copy()))
-        return closed
-
-
-def ramp(q0: Sequence[float], delta: Sequence[float], duration: float, n: int = 21) -> JointTrajectory:
-    """A straight joint-space move from ``q0`` by ``delta`` over ``duration`` s, ``n`` points."""
-    t = np.linspace(0.0, duration, n)
-    q = np.asarray(q0, dtype=float) + np.outer(t / duration, np.asarray(delta, dtype=float))
-    return JointTrajectory.from_arrays(t, q)
-
-
-class DeviceProcess:
-    """`cell devices --sim` in a child process; always stopped by the test that started it."""
-
-    def __init__(self, endpoint: str | None, *extra: str, ready_timeout: float = 30.0) -> None:
-        """``endpoint`` None: ``extra`` says where the devices serve (``--zenoh-config FILE``)."""
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
-        where = () if endpoint is None else ("--endpoint", endpoint)
-        self.proc = subprocess.Popen([*DEVICES_COMMAND, *where, *extra], cwd=REPO, env=env,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        self.ready_line = self._wait_ready(ready_timeout)
-
-    def _wait_ready(self, timeout: float) -> str:
-        assert self.proc.stdout is not None
-        sel = selectors.DefaultSelector()
-        sel.register(self.proc.stdout, selectors.EVENT_READ)
-        deadline = time.monotonic() + timeout
-        try:
-            while time.monotonic() < deadline:
-                if sel.select(timeout=0.1):
-                    line = self.proc.stdout.readline()
-                    if line.startswith("devices ready"):
-                        return line
-                    if line == "" and self.proc.poll() is not None:
-                        break
-            self.stop()
-            raise AssertionError(f"device process not ready within {timeout} s; stderr: {self.stderr()}")
-        finally:
-            sel.close()
-
-    def stderr(self) -> str:
-        if self.proc.poll() is None or self.proc.stderr is None:
-            return ""
-        return self.proc.stderr.read()
-
-    def kill(self) -> None:
-        """SIGKILL: the process dies without undeclaring anything."""
-        self.proc.kill()
-        self.proc.wait(timeout=10)
-
-    def stop(self, timeout: float = 10.0) -> int:
-        """SIGTERM, then SIGKILL if it does not end in ``timeout``; returns the exit code."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=10)
-        for stream in (self.proc.stdout, self.proc.stderr):
-            if stream is not None:
-                stream.close()
-        return int(self.proc.returncode)
+    station: SimStation
+    world: RecordingWorld
+    arm: ZenohArm
+    gripper: ZenohGripper
+    camera: ZenohCamera
+    keys: KeySpace
+    client_session: zenoh.Session

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pytest
@@ -13,8 +13,10 @@ import zenoh
 
 from hal.messages import MAX_PAYLOAD_BYTES, GripperCommand, JointTrajectory
 from hal.robot import HOME_Q
-from tests.hal.transport.conftest import Served
-from tests.hal.transport.helpers import ramp
+
+if TYPE_CHECKING:
+    from tests.hal.helpers import RecordingWorld
+    from tests.hal.transport.helpers import Served
 
 SCHEMA = JointTrajectory.SCHEMA
 Q0 = list(HOME_Q)
@@ -85,7 +87,8 @@ def _raw_execute(session: zenoh.Session, key: str, payload: bytes) -> dict[str, 
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_bad_trajectory_is_refused_by_name_and_the_arm_keeps_still_and_serving(served: Served, case: str) -> None:
+def test_bad_trajectory_is_refused_by_name_and_the_arm_keeps_still_and_serving(
+        served: Served, case: str, ramp: Callable[..., JointTrajectory]) -> None:
     build, expected = CASES[case]
     before = served.station.arm.read_state()
     reply = _raw_execute(served.client_session, served.keys.arm_execute, build(list(before.q)))
@@ -99,15 +102,15 @@ def test_bad_trajectory_is_refused_by_name_and_the_arm_keeps_still_and_serving(s
     assert len(served.world.motions) == 1
 
 
-def test_bad_trajectory_is_refused_by_the_sim_arm_itself_without_a_server() -> None:
+def test_bad_trajectory_is_refused_by_the_sim_arm_itself_without_a_server(
+        recording_world: type[RecordingWorld]) -> None:
     """The arm's own check (not only the server's) keeps it still: the same cases straight to SimArm."""
     from hal.interfaces import CommandRefusedError
     from hal.robot import default_robot
     from hal.sim.clock import SimClock
     from hal.sim.devices import SimArm
-    from tests.hal.transport.helpers import RecordingWorld
 
-    world = RecordingWorld()
+    world = recording_world()
     with SimArm(default_robot(), world, SimClock()) as arm:
         for build, expected in (CASES["position_outside_limits"], CASES["velocity_qd_above_limit"],
                                 CASES["velocity_between_points_above_limit"],

@@ -41,7 +41,7 @@ def test_pure_in_process_session_has_no_endpoints_and_still_delivers_locally() -
 @pytest.mark.parametrize("endpoint", ["tcp/0.0.0.0:7447", "tcp/192.168.1.5:7447", "udp/127.0.0.1:7447",
                                       "tcp/127.0.0.1", "tcp/127.0.0.1:99999", "tcp/localhost:7447"])
 def test_non_loopback_endpoints_are_refused_by_name(endpoint: str) -> None:
-    with pytest.raises(ValueError, match="loopback|port"):
+    with pytest.raises(ValueError, match=r"loopback|port"):
         loopback_config(listen=[endpoint])
 
 
@@ -54,11 +54,11 @@ def test_load_config_reads_json5_and_names_bad_files(tmp_path: Path) -> None:
     good = tmp_path / "station.json5"
     good.write_text('{ mode: "peer", // a comment\n scouting: { multicast: { enabled: false } } }')
     assert json.loads(load_config(good).get_json("mode")) == "peer"
-    with pytest.raises(FileNotFoundError, match="missing.json5"):
+    with pytest.raises(FileNotFoundError, match=r"missing\.json5"):
         load_config(tmp_path / "missing.json5")
     bad = tmp_path / "bad.json5"
     bad.write_text("{ mode: ")
-    with pytest.raises(ValueError, match="bad.json5"):
+    with pytest.raises(ValueError, match=r"bad\.json5"):
         load_config(bad)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pytest
@@ -18,13 +18,17 @@ from hal.sim.hooks import EmptyWorld
 from hal.sim.station import SimStation
 from hal.transport.clients import ZenohArm
 from hal.transport.keys import KeySpace
-from tests.hal.transport.conftest import Served
-from tests.hal.transport.helpers import ramp
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from hal.messages import JointTrajectory
+    from tests.hal.transport.helpers import Served
 
 DELTA = (0.3, -0.2, 0.1, 0.0, 0.2, -0.4)
 
 
-def test_execute_moves_the_arm_and_state_follows(served: Served) -> None:
+def test_execute_moves_the_arm_and_state_follows(served: Served, ramp: Callable[..., JointTrajectory]) -> None:
     start = served.arm.read_state()
     assert np.allclose(start.q, HOME_Q) and start.mode is ArmMode.IDLE
     final = served.arm.execute(ramp(start.q, DELTA, 2.0))
@@ -71,7 +75,8 @@ def test_gripper_command_with_bad_pressure_is_refused_and_gripper_still_answers(
     assert served.gripper.command(GripperCommand(close=True)).closed
 
 
-def test_second_execute_while_one_runs_is_refused_and_first_completes(served_realtime: Served) -> None:
+def test_second_execute_while_one_runs_is_refused_and_first_completes(
+        served_realtime: Served, ramp: Callable[..., JointTrajectory]) -> None:
     s = served_realtime
     q0 = s.arm.read_state().q
     first = ramp(q0, DELTA, 0.6)
@@ -90,7 +95,7 @@ def test_second_execute_while_one_runs_is_refused_and_first_completes(served_rea
     assert len(s.world.motions) == 1
 
 
-def test_stop_halts_within_one_control_cycle(served_realtime: Served) -> None:
+def test_stop_halts_within_one_control_cycle(served_realtime: Served, ramp: Callable[..., JointTrajectory]) -> None:
     s = served_realtime
     q0 = s.arm.read_state().q
     errors: list[Exception] = []
@@ -98,7 +103,7 @@ def test_stop_halts_within_one_control_cycle(served_realtime: Served) -> None:
     def run() -> None:
         try:
             s.arm.execute(ramp(q0, DELTA, 1.0))
-        except Exception as exc:  # noqa: BLE001 - expected: the stop cuts the motion short
+        except Exception as exc:
             errors.append(exc)
 
     runner = threading.Thread(target=run)
@@ -122,7 +127,7 @@ def test_stop_halts_within_one_control_cycle(served_realtime: Served) -> None:
     assert s.arm.execute(ramp(held.q, (0.0, 0.0, 0.0, 0.0, 0.0, 0.1), 0.1)).mode is ArmMode.IDLE
 
 
-def test_protective_stop_refuses_execute_until_reset(served: Served) -> None:
+def test_protective_stop_refuses_execute_until_reset(served: Served, ramp: Callable[..., JointTrajectory]) -> None:
     served.station.arm.protective_stop()
     q = served.arm.read_state().q
     with pytest.raises(CommandRefusedError, match="protective_stop"):
@@ -133,7 +138,8 @@ def test_protective_stop_refuses_execute_until_reset(served: Served) -> None:
     assert len(served.world.motions) == 1
 
 
-def test_an_emergency_stop_is_cleared_over_arm_reset_and_a_refused_reset_says_why(served_realtime: Served) -> None:
+def test_an_emergency_stop_is_cleared_over_arm_reset_and_a_refused_reset_says_why(
+        served_realtime: Served, ramp: Callable[..., JointTrajectory]) -> None:
     s = served_realtime
     s.station.arm.emergency_stop()
     assert s.arm.read_state_since(time.time(), 5.0).mode is ArmMode.EMERGENCY_STOP
@@ -151,7 +157,8 @@ def test_an_emergency_stop_is_cleared_over_arm_reset_and_a_refused_reset_says_wh
     assert not moving.is_alive() and len(s.world.motions) == 1  # the motion was not disturbed by the refusal
 
 
-def test_client_misuse_and_absent_device_raise_typed_errors(served: Served) -> None:
+def test_client_misuse_and_absent_device_raise_typed_errors(
+        served: Served, ramp: Callable[..., JointTrajectory]) -> None:
     lonely = ZenohArm(served.client_session, KeySpace("nobody"))
     with pytest.raises(DeviceNotConnectedError):
         lonely.read_state()
@@ -167,7 +174,8 @@ def test_client_misuse_and_absent_device_raise_typed_errors(served: Served) -> N
         lonely.close()
 
 
-def test_back_to_back_executes_see_the_arm_where_the_last_one_left_it(served: Served) -> None:
+def test_back_to_back_executes_see_the_arm_where_the_last_one_left_it(
+        served: Served, ramp: Callable[..., JointTrajectory]) -> None:
     """At infinite time scale each motion ends at once: the next execute, sent the moment the reply
     arrives, is accepted (the arm is free before its reply leaves) and read_state never shows a
     sample from before the reply, so every trajectory starts where the arm really is."""

@@ -8,6 +8,7 @@ import subprocess
 import threading
 import time
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -18,7 +19,15 @@ from hal.messages import ArmMode, GripperCommand
 from hal.transport.clients import ZenohArm, ZenohCamera, ZenohGripper
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
-from tests.hal.transport.helpers import DEVICES_COMMAND, REPO, DeviceProcess, ramp
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+    from pathlib import Path
+
+    from hal.messages import JointTrajectory
+    from tests.devices import DeviceFactory
+
+pytestmark = pytest.mark.slow
 
 LEASE_MS = 1000
 
@@ -35,9 +44,10 @@ def client_session(endpoint: str) -> Iterator[zenoh.Session]:
     session.close()
 
 
-def test_execute_read_state_capture_and_shut_down_across_processes(endpoint: str,
-                                                                     client_session: zenoh.Session) -> None:
-    device = DeviceProcess(endpoint, "--cell-id", "twoproc")
+def test_execute_read_state_capture_and_shut_down_across_processes(
+        endpoint: str, client_session: zenoh.Session, device_process: DeviceFactory,
+        ramp: Callable[..., JointTrajectory]) -> None:
+    device = device_process(endpoint, "--cell-id", "twoproc")
     try:
         assert "shoepack/twoproc" in device.ready_line
         keys = KeySpace("twoproc")
@@ -61,8 +71,10 @@ def test_execute_read_state_capture_and_shut_down_across_processes(endpoint: str
     assert rc == 0
 
 
-def test_killed_device_token_goes_and_commands_fail_fast(endpoint: str, client_session: zenoh.Session) -> None:
-    device = DeviceProcess(endpoint, "--lease-ms", str(LEASE_MS))
+def test_killed_device_token_goes_and_commands_fail_fast(
+        endpoint: str, client_session: zenoh.Session, device_process: DeviceFactory,
+        ramp: Callable[..., JointTrajectory]) -> None:
+    device = device_process(endpoint, "--lease-ms", str(LEASE_MS))
     try:
         arm = ZenohArm(client_session, KeySpace())
         arm.connect()
@@ -84,8 +96,9 @@ def test_killed_device_token_goes_and_commands_fail_fast(endpoint: str, client_s
         device.stop()
 
 
-def test_hung_device_is_noticed_by_the_lease(endpoint: str, client_session: zenoh.Session) -> None:
-    device = DeviceProcess(endpoint, "--lease-ms", str(LEASE_MS))
+def test_hung_device_is_noticed_by_the_lease(
+        endpoint: str, client_session: zenoh.Session, device_process: DeviceFactory) -> None:
+    device = device_process(endpoint, "--lease-ms", str(LEASE_MS))
     try:
         arm = ZenohArm(client_session, KeySpace())
         arm.connect()
@@ -101,8 +114,10 @@ def test_hung_device_is_noticed_by_the_lease(endpoint: str, client_session: zeno
         device.stop()
 
 
-def test_pending_execute_fails_fast_when_the_device_dies(endpoint: str, client_session: zenoh.Session) -> None:
-    device = DeviceProcess(endpoint, "--time-scale", "1", "--lease-ms", str(LEASE_MS))
+def test_pending_execute_fails_fast_when_the_device_dies(
+        endpoint: str, client_session: zenoh.Session, device_process: DeviceFactory,
+        ramp: Callable[..., JointTrajectory]) -> None:
+    device = device_process(endpoint, "--time-scale", "1", "--lease-ms", str(LEASE_MS))
     try:
         arm = ZenohArm(client_session, KeySpace())
         arm.connect()
@@ -113,7 +128,7 @@ def test_pending_execute_fails_fast_when_the_device_dies(endpoint: str, client_s
         def run() -> None:
             try:
                 arm.execute(ramp(q, (0.5, 0, 0, 0, 0, 0), 60.0))
-            except Exception as exc:  # noqa: BLE001 - expected: the device dies mid-motion
+            except Exception as exc:
                 errors.append(exc)
 
         runner = threading.Thread(target=run)
@@ -132,28 +147,29 @@ def test_pending_execute_fails_fast_when_the_device_dies(endpoint: str, client_s
         device.stop()
 
 
-def test_help_and_bad_arguments() -> None:
-    out = subprocess.run([*DEVICES_COMMAND[:-1], "--help"], check=False, cwd=REPO, capture_output=True, text=True, timeout=60)
+def test_help_and_bad_arguments(repo_root: Path, devices_command: tuple[str, ...]) -> None:
+    out = subprocess.run([*devices_command[:-1], "--help"], check=False, cwd=repo_root, capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "--time-scale" in out.stdout and "--endpoint" in out.stdout
-    bad = subprocess.run([*DEVICES_COMMAND, "--endpoint", "tcp/0.0.0.0:7447"], check=False, cwd=REPO, capture_output=True,
+    bad = subprocess.run([*devices_command, "--endpoint", "tcp/0.0.0.0:7447"], check=False, cwd=repo_root, capture_output=True,
                          text=True, timeout=60)
     assert bad.returncode == 2 and "loopback" in bad.stderr
-    bad = subprocess.run([*DEVICES_COMMAND, "--time-scale", "-1"], check=False, cwd=REPO, capture_output=True, text=True,
+    bad = subprocess.run([*devices_command, "--time-scale", "-1"], check=False, cwd=repo_root, capture_output=True, text=True,
                          timeout=60)
     assert bad.returncode == 2 and "positive" in bad.stderr
 
 
 def test_the_arm_of_another_process_stops_on_its_watchdog_when_the_controller_heartbeat_stalls(
-        endpoint: str, client_session: zenoh.Session) -> None:
-    device = DeviceProcess(endpoint, "--world", "empty", "--time-scale", "1", "--watchdog-s", "0.3")
+        endpoint: str, client_session: zenoh.Session, device_process: DeviceFactory,
+        ramp: Callable[..., JointTrajectory]) -> None:
+    device = device_process(endpoint, "--world", "empty", "--time-scale", "1", "--watchdog-s", "0.3")
     arm = ZenohArm(client_session, KeySpace())
     try:
         arm.connect()
         assert arm.wait_for_device(10.0)
         q = arm.read_state().q
         arm.execute(ramp(q, (0.05,) + (0.0,) * 5, 0.6))  # heartbeating: the motion completes
-        assert arm.heartbeat is not None
-        arm.heartbeat.pause()  # the controller falls silent
+        assert arm.heartbeat_sender is not None
+        arm.heartbeat_sender.pause()  # the controller falls silent
         with pytest.raises(CommandRefusedError, match="watchdog"):
             arm.execute(ramp(arm.read_state().q, (0.3,) + (0.0,) * 5, 3.0))
         assert arm.last_stop_detail is not None and "watchdog" in arm.last_stop_detail

@@ -2,7 +2,7 @@
 
 import pytest
 
-from hal.sim import calibration as cal
+from cell.bench import calibration as cal
 
 
 def test_the_papers_figures_are_read_from_the_shipped_tables() -> None:
@@ -23,6 +23,8 @@ def test_rates_are_fractions_and_repeat_per_seed() -> None:
 
 
 def test_bad_arguments_are_named() -> None:
+    with pytest.raises(ValueError, match="paths"):
+        cal.toppling_rate("sports", "side2top", 3, 0, paths="dice")
     with pytest.raises(ValueError, match="transition"):
         cal.toppling_rate("sports", "side2bottom", 3, 0)
     with pytest.raises(ValueError, match="trials"):
@@ -52,17 +54,20 @@ def test_table_rows_and_gap() -> None:
 def test_the_slender_rotation_skills_command_tips_a_high_heel_where_the_papers_falls_back() -> None:
     """The same physics, two commanded motions: the paper's primitive from the side mostly lets the
     high heel fall back (paper 1/10); the slender rotation (onto the flat face, deeper, further) tips it."""
+    from cell.bench import experiments as ex
     from domain.catalogue import load_shoe
-    from hal.sim import section as sec
+    from skills.params import SIDE_TOPPLE, SLENDER_SIDE_TOPPLE
 
-    assert sec.commanded_side_rotation(load_shoe("high_heel")) == sec.SLENDER_SIDE_ROTATION
+    assert ex.commanded_side_rotation(load_shoe("high_heel")) == SLENDER_SIDE_TOPPLE
     for other in ("sports", "leather", "sandal"):
-        assert sec.commanded_side_rotation(load_shoe(other)) == sec.SIDE_ROTATION
-    paper = cal.toppling_rate("high_heel", "side2top", 12, seed=0)
-    ours = cal.toppling_rate("high_heel", "side2top", 12, seed=0, side=sec.SLENDER_SIDE_ROTATION)
-    assert paper <= 0.3 and ours >= 0.5, (paper, ours)
+        assert ex.commanded_side_rotation(load_shoe(other)) == SIDE_TOPPLE
+    for paths in cal.PATHS:
+        paper = cal.toppling_rate("high_heel", "side2top", 12, seed=0, paths=paths)
+        ours = cal.toppling_rate("high_heel", "side2top", 12, seed=0, side=SLENDER_SIDE_TOPPLE, paths=paths)
+        assert paper <= 0.3 and ours >= 0.5, (paths, paper, ours)
 
 
+@pytest.mark.slow
 def test_paper_findings_hold_in_the_simulator() -> None:
     """High-heel side -> top is by far the hardest toppling transition; sports and sandals succeed more
     often as second shoe than as first (a few trials per cell: a coarse check, the script measures)."""

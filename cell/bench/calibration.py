@@ -4,9 +4,11 @@ The paper (Dong et al., its tables shipped in domain/paper_tables.json) measured
 how often each toppling primitive reached its target state (10 trials per shoe type and transition)
 and how often a contact release over the box edge tipped a top-state shoe onto its side with Z away
 from the wall, per release offset, as first and as second shoe. This module re-runs those
-experiments here with the nominal motions of :mod:`hal.sim.section`, the catalogue's randomised
-physical parameters and a placement error drawn from the shoe file's ``placement_error_mm``, and
-compares. It is the library behind ``scripts/calibrate_sim.py`` and ``cell bench reorient``.
+experiments here in the section physics (:mod:`hal.sim.section`) on the section-plane paths of
+:mod:`cell.bench.experiments` (built from the planners' own geometry and motion parameters; the
+planned paths match them, tests/cell/bench), with the catalogue's randomised physical parameters and
+a placement error drawn from the shoe file's ``placement_error_mm``, and compares. It is the library
+behind ``scripts/calibrate_sim.py`` and ``cell bench reorient``.
 
 Every cell draws from its own generator, seeded by ``(seed, crc32(cell key))``: a cell's rate
 depends only on the seed and its own physics, not on which other cells ran before it.
@@ -21,10 +23,12 @@ from typing import TypedDict
 
 import numpy as np
 
+from cell.bench import experiments as ex
 from domain import paper
-from domain.catalogue import load_box, load_shoe
+from domain.catalogue import load_box, load_shoe, paper_shoes
 from domain.scene import ShoeState
 from hal.sim import section as sec
+from skills.params import SIDE_TOPPLE, ToppleParams
 
 TOPPLES: dict[str, tuple[ShoeState, ShoeState]] = {
     "bottom2side": (ShoeState.BOTTOM, ShoeState.SIDE),
@@ -33,7 +37,7 @@ TOPPLES: dict[str, tuple[ShoeState, ShoeState]] = {
 }
 """Toppling transitions of the paper: name -> (from state, target state)."""
 
-PAPER_SHOES: tuple[str, ...] = tuple(paper.table("shoes"))
+PAPER_SHOES: tuple[str, ...] = paper_shoes()
 PAPER_TOPPLING_OF_10: dict[str, dict[str, int | None]] = paper.table("toppling_success_of_10")
 """The paper's toppling_success_of_10 (None: the shoe has no stable bottom state)."""
 _CONTACT_FIRST = paper.table("contact_reorientation_first_shoe_of_10")
@@ -46,7 +50,7 @@ PAPER_CONTACT_SECOND_TOTAL_PERCENT: dict[str, float | str] = paper.table("contac
 
 
 class CalibrationRow(TypedDict):
-    """One line of the table. ``kind``: toppling | toppling_skills (unscored: the rotation skills/ commands
+    """One line of the table. ``kind``: toppling | toppling_skills (unscored: the rotation the planner commands
     where it is not the paper's) | contact_first | contact_first_total | contact_second_total;
     ``cell``: the transition (toppling), the offset in mm (contact_first) or "total"; ``sim`` and
     ``paper`` in percent (``sim`` None where the shoe has no such state, ``paper`` None where the paper
@@ -66,15 +70,24 @@ def _rng(seed: int, key: str) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(key.encode())])
 
 
+PATHS = ("planned", "section")
+"""Where a toppling trial's finger path comes from: the real planner's plan (planned, the default) or
+the section-plane generator built from the same parameters (section); cell.bench.experiments."""
+
+
 def toppling_rate(shoe: str, transition: str, trials: int, seed: int,
-                  side: sec.RotationMotion = sec.SIDE_ROTATION) -> float:
+                  side: ToppleParams = SIDE_TOPPLE, paths: str = "planned") -> float:
     """Fraction of ``trials`` in which the nominal primitive for ``transition`` (bottom2side, side2top,
     top2side) reached the target state, with sampled physical parameters and placement error.
 
     ``shoe`` is a catalogue name or a path; ``side``: the side -> top rotation (default the paper's;
-    :func:`hal.sim.section.commanded_side_rotation` gives the one skills/ commands for the shoe).
-    Raises ValueError for an unknown transition or trials < 1.
+    :func:`cell.bench.experiments.commanded_side_rotation` gives the one the planner commands for the shoe).
+    ``paths``: ``planned`` drives the physics with the planner's own plan (planned once per cell,
+    then shifted by each trial's placement error), ``section`` with the section-plane generator.
+    Raises ValueError for an unknown transition or paths, or trials < 1.
     """
+    if paths not in PATHS:
+        raise ValueError(f"unknown paths {paths!r}; expected one of {', '.join(PATHS)}")
     if transition not in TOPPLES:
         raise ValueError(f"unknown transition {transition!r}; expected one of {sorted(TOPPLES)}")
     if trials < 1:
@@ -82,14 +95,18 @@ def toppling_rate(shoe: str, transition: str, trials: int, seed: int,
     model = load_shoe(shoe)
     src, dst = TOPPLES[transition]
     key = f"toppling/{model.name}/{transition}"
-    if side != sec.SIDE_ROTATION:
+    if side != SIDE_TOPPLE:
         key += f"/{side.contact_inset:g},{side.press_depth:g},{side.overshoot:g}"
     rng = _rng(seed, key)
     ok = 0
     for _ in range(trials):
         params = sec.sample_params(model, rng)
         offset = float(rng.normal(0.0, model.placement_error))
-        ok += sec.topple(model, src, params, direction=1, offset=offset, side=side).state is dst
+        if paths == "planned":
+            result = ex.planned_topple_episode(model, src, params, offset=offset, side=side)
+        else:
+            result = ex.topple(model, src, params, direction=1, offset=offset, side=side)
+        ok += result.state is dst
     return ok / trials
 
 
@@ -109,7 +126,7 @@ def contact_rate(shoe: str, offset_mm: float, second: bool, trials: int, seed: i
     for _ in range(trials):
         params = sec.sample_params(model, rng, box)
         offset = offset_mm / 1000.0 + float(rng.normal(0.0, model.placement_error))
-        ok += sec.drop_succeeded(sec.drop(model, cut, offset, params, second=second))
+        ok += ex.drop_succeeded(ex.drop(model, cut, offset, params, second=second))
     return ok / trials
 
 
@@ -118,9 +135,12 @@ def _row(kind: str, shoe: str, cell: str, sim: float | None, paper: float | None
     return CalibrationRow(kind=kind, shoe=shoe, cell=cell, sim=sim, paper=paper, scored=scored, note=note)
 
 
-def calibration_table(trials: int, seed: int, shoes: tuple[str, ...] = PAPER_SHOES) -> list[CalibrationRow]:
+def calibration_table(trials: int, seed: int, shoes: tuple[str, ...] = PAPER_SHOES,
+                      paths: str = "planned") -> list[CalibrationRow]:
     """Every experiment of the paper for ``shoes`` (names or file paths; default: the paper's four),
-    sim next to paper. A type the paper did not test gets rows with ``paper`` None, unscored."""
+    sim next to paper. A type the paper did not test gets rows with ``paper`` None, unscored.
+    ``paths``: where the toppling trials' finger paths come from (:data:`PATHS`, :func:`toppling_rate`);
+    the contact drops always start from the planner's release pose built in the section plane."""
     models = [load_shoe(shoe) for shoe in shoes]
     rows: list[CalibrationRow] = []
     for model in models:
@@ -130,14 +150,14 @@ def calibration_table(trials: int, seed: int, shoes: tuple[str, ...] = PAPER_SHO
                 rows.append(_row("toppling", name, transition, None, None if count is None else 10.0 * count,
                                  False, "no stable bottom state in the shoe file"))
                 continue
-            sim = 100.0 * toppling_rate(model.file, transition, trials, seed)
+            sim = 100.0 * toppling_rate(model.file, transition, trials, seed, paths=paths)
             rows.append(_row("toppling", name, transition, sim, None if count is None else 10.0 * count,
                              count is not None))
-            commanded = sec.commanded_side_rotation(model)
-            if transition == "side2top" and commanded != sec.SIDE_ROTATION:
-                rate = 100.0 * toppling_rate(model.file, transition, trials, seed, side=commanded)
+            commanded = ex.commanded_side_rotation(model)
+            if transition == "side2top" and commanded != SIDE_TOPPLE:
+                rate = 100.0 * toppling_rate(model.file, transition, trials, seed, side=commanded, paths=paths)
                 rows.append(_row("toppling_skills", name, transition, rate, None, False,
-                                 "the slender rotation skills/ commands instead of the paper's"))
+                                 "the slender rotation the planner commands instead of the paper's"))
     for model in models:
         name = model.name
         counts = PAPER_CONTACT_FIRST_OF_10.get(name)

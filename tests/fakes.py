@@ -1,5 +1,7 @@
 """Scripted stand-ins for the station: an abstract world of two shoes, its perception, skills, health.
 
+Imported only by ``tests/conftest.py``, which hands them to the behaviour and tree tests as fixtures.
+
 The world changes only when a scripted skill execution finishes, by the transition the skill is
 meant to have, unless the test scripted a fault for that execution (over-rotation, a drop, ...).
 """
