@@ -20,6 +20,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "cell.commands.sim",
     "cell.commands.log",
     "cell.commands.control",
+    "cell.commands.calibrate",
 )
 
 

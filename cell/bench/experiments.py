@@ -51,8 +51,8 @@ from domain.scene import (
 from domain.toppling import gripper_arc, side_toppling_angle, top_toppling_angle
 from hal.robot import DEFAULT_TCP_OFFSET, HOME_Q, RobotDescription, default_robot
 from hal.sim import section as sec
-from hal.sim.devices import sample_trajectory
 from hal.sim.world import section_finger_path
+from hal.trajectory_sampling import sample_trajectory
 from skills.cartesian import CONTACT_TCP_SPEED, DEFAULT_TCP_SPEED
 from skills.contact_place import DEFAULT_CONTACT_PLACE
 from skills.params import (

@@ -31,8 +31,9 @@ touches the table, and its labels are computed from the lifted pose.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import cv2
 import numpy as np
@@ -288,6 +289,16 @@ def box_facets(snapshot: SceneSnapshot, rng: np.random.Generator) -> list[_Facet
     return facets
 
 
+class Overlay(Protocol):
+    """Something drawn into a frame besides the snapshot's table, box and shoes (hal.sim.board's board).
+
+    Called after the facets and before lighting and noise, so it is lit and noisy like the rest;
+    it must draw only where it is nearer than ``zbuf`` (optical-frame depth, m) and update ``zbuf``.
+    """
+
+    def draw(self, renderer: Renderer, color: NDArray[np.float32], zbuf: NDArray[np.float64]) -> None: ...
+
+
 class Renderer:
     """Draws :class:`SceneSnapshot` values as the D415 above the table would see them.
 
@@ -376,14 +387,18 @@ class Renderer:
         return tex.astype(np.float32)
 
     # ------------------------------------------------------------------ rendering
-    def render(self, snapshot: SceneSnapshot) -> tuple[NDArray[np.uint8], NDArray[np.uint16]]:
-        """Colour (HxWx3 uint8 RGB) and depth (HxW uint16 mm, 0 = hole) of the snapshot."""
-        color, depth, _ = self.render_labelled(snapshot)
+    def render(self, snapshot: SceneSnapshot, overlays: Sequence[Overlay] = ()
+               ) -> tuple[NDArray[np.uint8], NDArray[np.uint16]]:
+        """Colour (HxWx3 uint8 RGB) and depth (HxW uint16 mm, 0 = hole) of the snapshot (and ``overlays``)."""
+        color, depth, _ = self.render_labelled(snapshot, overlays)
         return color, depth
 
-    def render_labelled(self, snapshot: SceneSnapshot) -> tuple[NDArray[np.uint8], NDArray[np.uint16],
-                                                               list[ShoeLabel]]:
-        """As :meth:`render`, plus one :class:`ShoeLabel` per shoe of the snapshot (same order)."""
+    def render_labelled(self, snapshot: SceneSnapshot, overlays: Sequence[Overlay] = ()
+                        ) -> tuple[NDArray[np.uint8], NDArray[np.uint16], list[ShoeLabel]]:
+        """As :meth:`render`, plus one :class:`ShoeLabel` per shoe of the snapshot (same order).
+
+        The labels ignore ``overlays`` (an overlay hiding a shoe does not shrink its bbox).
+        """
         k = self.intrinsics
         rng = self._rng
         zbuf = self.table_depth(snapshot.table_z).copy()
@@ -401,6 +416,8 @@ class Renderer:
             facets.extend(shoe_facets(shoe, i + 1, self.appearance_of(shoe.shoe_type)))
         for f in facets:
             self._draw_facet(f, color, zbuf, owner)
+        for overlay in overlays:
+            overlay.draw(self, color, zbuf)
 
         if self.noise:
             gain = rng.uniform(0.75, 1.2)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -47,10 +47,22 @@ from domain.scene import (
     rotation_z,
     state_roll,
 )
-from hal.robot import RobotDescription, default_robot
+from hal.robot import HOME_Q, RobotDescription, default_robot
 from hal.sim import section as sec
 
+if TYPE_CHECKING:
+    from hal.sim.render import Overlay
+    from hal.sim.render import Renderer as SceneRenderer
+
 Renderer = Callable[[SceneSnapshot], tuple[NDArray[np.uint8], NDArray[np.uint16]]]
+
+
+class FlangeAttachment(Protocol):
+    """Something the simulated arm carries on its flange that the camera sees (hal.sim.board's calibration board)."""
+
+    def placed(self, world_T_tcp: NDArray[np.float64]) -> Overlay:
+        """What the camera draws with the TCP at ``world_T_tcp`` (4x4, base frame)."""
+        ...
 
 GRASP_XY = 0.04
 """How far (m, in xy) the TCP may be from a shoe's footprint centre for a grasp to take hold."""
@@ -85,6 +97,12 @@ class CellWorld:
         self._seed = seed
         self._rng = np.random.default_rng(seed)
         self._renderer = renderer
+        self._scene_renderer: SceneRenderer | None = None
+        self.flange_attachment: FlangeAttachment | None = None
+        """Drawn by the camera where the arm carries it (None: nothing); needs the world's own renderer."""
+        self.camera_pose: NDArray[np.float64] | None = None
+        """world_T_camera of the world's own renderer (None: the default), read when it is made at the first render."""
+        self._q = np.array(HOME_Q, dtype=float)  # the arm's configuration as the world last heard (SimArm starts home)
         self._shoes: list[_Shoe] = []
         self._held: int | None = None
         self._grip: NDArray[np.float64] | None = None  # shoe pose in the TCP frame while held
@@ -174,6 +192,7 @@ class CellWorld:
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if len(t) == 0:
             return
+        self._q = q[-1].copy()
         self.stamp += float(t[-1] - t[0])
         if self._held is not None:  # a carried shoe follows the TCP: only the pose it ends (or slips) at counts
             if "slip" in self._faults:
@@ -220,8 +239,16 @@ class CellWorld:
         if self._renderer is None:
             from hal.sim.render import Renderer as SceneRenderer
 
-            self._renderer = SceneRenderer(seed=self._seed, shoes=(self.shoe_model,)).render
-        return self._renderer(self.snapshot())
+            self._scene_renderer = SceneRenderer(world_T_camera=self.camera_pose, seed=self._seed,
+                                                 shoes=(self.shoe_model,))
+            self._renderer = self._scene_renderer.render
+        if self.flange_attachment is None:
+            return self._renderer(self.snapshot())
+        if self._scene_renderer is None:
+            raise RuntimeError("a flange attachment is drawn by the world's own camera renderer, but this world "
+                               "was given another renderer: leave CellWorld(renderer=...) out")
+        tcp = self.robot.tcp_pose(self._q, self._data)
+        return self._scene_renderer.render(self.snapshot(), (self.flange_attachment.placed(tcp),))
 
     # ------------------------------------------------------------------------------ grasp and carry
 

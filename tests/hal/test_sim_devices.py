@@ -22,9 +22,10 @@ from hal.interfaces import (
 from hal.messages import ArmMode, GripperCommand, JointTrajectory
 from hal.robot import HOME_Q, default_robot
 from hal.sim.clock import SimClock
-from hal.sim.devices import SimArm, SimCamera, SimGripper, sample_trajectory
+from hal.sim.devices import SimArm, SimCamera, SimGripper
 from hal.sim.hooks import EmptyWorld
 from hal.sim.station import SimStation
+from hal.trajectory_sampling import sample_trajectory
 
 if TYPE_CHECKING:
     from collections.abc import Callable

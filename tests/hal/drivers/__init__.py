@@ -1,0 +1,1 @@
+"""Tests of the real-station drivers against the real client libraries (pyrealsense2, ur_rtde)."""
