@@ -39,7 +39,7 @@ from hal.sim.devices import DEFAULT_WATCHDOG_S
 from hal.sim.faults import DeviceServing
 from hal.sim.station import SimStation
 from hal.sim.world import CellWorld
-from hal.transport.clients import ZenohArm, ZenohCamera, ZenohDevice, ZenohGripper
+from hal.transport.clients import ZenohArm, ZenohCamera, ZenohDevice, ZenohGripper, connect_all
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
 from perception.oracle import oracle_perception
@@ -283,14 +283,9 @@ class ZenohStation:
                                     ZenohCamera(session, keys, max(t.command_s, t.capture_s)))
             control = SimWorldClient(session, keys, t.command_s) if config.simulated else None
             wanted: list[ZenohDevice] = [arm, gripper, camera] + ([] if control is None else [control])
-            for device in wanted:
-                device.connect()
-                clients.append(device)
-            for device in clients:
-                if not device.wait_for_device(t.device_wait_s):
-                    raise ConnectionError(f"no {device.device} on {keys.prefix} within {t.device_wait_s} s: "
-                                          f"is `cell devices --sim` (or the station) running and reachable via "
-                                          f"{config.zenoh_config or ', '.join(config.connect)}?")
+            connect_all(wanted, clients, t.device_wait_s,
+                        f"is `cell devices --sim` (or the station) running and reachable via "
+                        f"{config.zenoh_config or ', '.join(config.connect)}?")
             if mode == "oracle":
                 assert control is not None
                 source: PerceptionSource = OraclePerception(control, config.noise_m, seed)

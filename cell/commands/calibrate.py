@@ -190,7 +190,7 @@ def _station_rig(args: argparse.Namespace, spec: he.BoardSpec) -> Iterator[tuple
         finally:
             station.close()
         return
-    from hal.transport.clients import ZenohArm, ZenohCamera, ZenohDevice, ZenohGripper
+    from hal.transport.clients import ZenohArm, ZenohCamera, ZenohDevice, ZenohGripper, connect_all
     from hal.transport.config import open_session
 
     session = open_session(config.zenoh())
@@ -200,13 +200,7 @@ def _station_rig(args: argparse.Namespace, spec: he.BoardSpec) -> Iterator[tuple
         arm, gripper = ZenohArm(session, config.keys, t.command_s), ZenohGripper(session, config.keys, t.command_s)
         camera = ZenohCamera(session, config.keys, max(t.command_s, t.capture_s))
         wanted: list[ZenohDevice] = [arm, gripper, camera]
-        for device in wanted:
-            device.connect()
-            clients.append(device)
-        for client in clients:
-            if not client.wait_for_device(t.device_wait_s):
-                raise ConnectionError(f"no {client.device} on {config.keys.prefix} within {t.device_wait_s} s: "
-                                      "is the station (cell devices) running and reachable?")
+        connect_all(wanted, clients, t.device_wait_s, "is the station (cell devices) running and reachable?")
         yield (Rig(arm, gripper, camera, default_robot(), config.table_z), config.camera_pose,
                f"station {config.keys.prefix} of {args.config}")
     finally:

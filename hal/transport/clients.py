@@ -198,6 +198,20 @@ class ZenohDevice(Device):
         return reply.fields
 
 
+
+def connect_all(clients: list[ZenohDevice], connected: list[ZenohDevice], wait_s: float, hint: str) -> None:
+    """Connect each client and wait up to ``wait_s`` for its device; ConnectionError naming the first absent one.
+
+    Each client is appended to ``connected`` once connected, so the caller closes exactly what was opened
+    whatever happens here; ``hint`` ends the error (where the station should be running).
+    """
+    for client in clients:
+        client.connect()
+        connected.append(client)
+    for client in connected:
+        if not client.wait_for_device(wait_s):
+            raise ConnectionError(f"no {client.device} on {client.keys.prefix} within {wait_s} s: {hint}")
+
 class _StateSubscriber:
     """Keeps the newest state sample's bytes and when it was sampled; the zenoh callback only stores them.
 
