@@ -21,6 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "cell.commands.log",
     "cell.commands.control",
     "cell.commands.calibrate",
+    "cell.commands.doctor",
 )
 
 

@@ -19,6 +19,8 @@ import zenoh
 from numpy.typing import NDArray
 
 from domain.scene import default_camera_pose
+from hal.drivers.realsense import RealsenseConfig
+from hal.drivers.ur_config import DigitalOutput, GripperIOConfig, URArmConfig
 from hal.transport.config import (
     DEFAULT_ENDPOINT,
     DEFAULT_LEASE_MS,
@@ -65,6 +67,14 @@ class StationConfig:
     """``[faults] inject``: NAME[@STEP] faults fired into the simulated station in every pair (cell/faults.py)."""
     fault_seed: int | None = None
     """``[faults] seed``: seeds the faults (None: ``cell run --seed``)."""
+    arm: URArmConfig | None = None
+    """``[arm]``: the UR5e the real devices process drives (``cell devices --config``); None on a simulated station."""
+    gripper: GripperIOConfig | None = None
+    """``[gripper]``: which robot outputs drive the soft gripper's valves."""
+    realsense: RealsenseConfig | None = None
+    """``[realsense]``: the D415 (serial number, mode, frame age)."""
+    state_rate_hz: float = 500.0
+    """``[arm] state_rate_hz``: how often ``arm/state`` is published."""
 
     @property
     def keys(self) -> KeySpace:
@@ -149,6 +159,20 @@ def _faults(v: Any, base: Path) -> tuple[str, ...]:
     return tuple(str(parse_fault(f)) for f in v)
 
 
+def _string(v: Any, base: Path) -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise ValueError(f"expected a non-empty string, got {v!r}")
+    return v
+
+
+def _output(v: Any, base: Path) -> DigitalOutput:
+    """``"tool:0"`` or ``"standard:3"``."""
+    kind, _, index = str(v).partition(":") if isinstance(v, str) else ("", "", "")
+    if not index.isdigit():
+        raise ValueError(f"expected \"tool:N\" or \"standard:N\" (a digital output), got {v!r}")
+    return DigitalOutput(kind, int(index))
+
+
 def _vector(n: int) -> Check:
     def check(v: Any, base: Path) -> tuple[float, ...]:
         if not isinstance(v, list) or len(v) != n:
@@ -175,7 +199,24 @@ _SCHEMA: dict[str, dict[str, Check]] = {
     "timeouts": {"device_wait_s": _number(0.1, 600.0), "command_s": _number(0.1, 600.0),
                  "capture_s": _number(0.1, 600.0), "pair_s": _number(1.0, 86_400.0)},
     "faults": {"inject": _faults, "seed": _integer(0, 2**63 - 1)},
+    "arm": {"host": _string, "serial": _string, "rtde_frequency_hz": _number(1.0, 500.0),
+            "state_rate_hz": _number(1.0, 1000.0), "servo_lookahead_s": _number(0.03, 0.2),
+            "servo_gain": _number(100.0, 2000.0), "speed_fraction": _number(0.01, 1.0),
+            "workspace_min": _vector(3), "workspace_max": _vector(3), "watchdog_s": _number(0.01, 10.0),
+            "stop_deceleration": _number(0.1, 40.0), "connect_timeout_s": _number(0.1, 600.0),
+            "probe_timeout_s": _number(0.1, 60.0)},
+    "gripper": {"close_valve": _output, "open_valve": _output, "pressure_output": _integer(0, 1),
+                "pressure_volts": _vector(2), "settle_s": _number(0.0, 10.0),
+                "readback_timeout_s": _number(0.01, 10.0)},
+    "realsense": {"serial": _string, "width": _integer(1, 4096), "height": _integer(1, 4096),
+                  "fps": _integer(1, 90), "max_frame_age_s": _number(0.001, 60.0),
+                  "connect_timeout_s": _number(0.1, 600.0), "frames_timeout_s": _number(0.1, 600.0)},
 }
+
+_DEVICE_SECTIONS: dict[str, tuple[type, str]] = {
+    "arm": (URArmConfig, "host"), "gripper": (GripperIOConfig, "close_valve"), "realsense": (RealsenseConfig, "serial"),
+}
+"""The real devices' tables: the driver config each builds and the key it cannot do without."""
 
 
 def load_station_config(path: str | Path) -> StationConfig:
@@ -238,6 +279,9 @@ def _build(path: Path, v: dict[tuple[str, str], Any]) -> StationConfig:
     if ("camera", "position") in v:
         pose[:3, 3] = v[("camera", "position")]
     timeouts = Timeouts(**{k: v[("timeouts", k)] for k in _SCHEMA["timeouts"] if ("timeouts", k) in v})
+    devices = _device_configs(path, v)
+    if simulated and devices:
+        raise ValueError(f"{path}: [{', '.join(devices)}]: real device tables need station.simulated = false")
     defaults = StationConfig()
     return StationConfig(
         path=path, cell_id=v.get(("station", "cell_id"), defaults.cell_id), simulated=simulated,
@@ -246,4 +290,22 @@ def _build(path: Path, v: dict[tuple[str, str], Any]) -> StationConfig:
         lease_ms=v.get(("zenoh", "lease_ms"), defaults.lease_ms),
         world_T_camera=tuple(tuple(float(x) for x in r) for r in pose), perception=mode,
         weights=v.get(("perception", "weights")), noise_m=v.get(("perception", "noise_m"), 0.0), timeouts=timeouts,
-        faults=faults, fault_seed=v.get(("faults", "seed")))
+        faults=faults, fault_seed=v.get(("faults", "seed")), arm=devices.get("arm"), gripper=devices.get("gripper"),
+        realsense=devices.get("realsense"), state_rate_hz=v.get(("arm", "state_rate_hz"), defaults.state_rate_hz))
+
+
+def _device_configs(path: Path, v: dict[tuple[str, str], Any]) -> dict[str, Any]:
+    """The driver configs of the ``[arm]``, ``[gripper]`` and ``[realsense]`` tables present in the file."""
+    built: dict[str, Any] = {}
+    for section, (kind, required) in _DEVICE_SECTIONS.items():
+        fields = {key: value for (s, key), value in v.items() if s == section and key != "state_rate_hz"}
+        if not fields:
+            continue
+        if required not in fields:
+            raise ValueError(f"{path}: {section}.{required}: required in a [{section}] table")
+        fields = {k: tuple(x) if isinstance(x, tuple | list) else x for k, x in fields.items()}
+        try:
+            built[section] = kind(**fields)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {section}.{exc}") from None
+    return built

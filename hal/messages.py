@@ -157,12 +157,20 @@ NEEDS_RESET: frozenset[ArmMode] = frozenset({ArmMode.PROTECTIVE_STOP, ArmMode.EM
 
 @dataclass(frozen=True)
 class JointState:
-    """Joint positions (rad) and velocities (rad/s) at a stamp (s, device clock), with the arm mode."""
+    """Joint positions (rad) and velocities (rad/s) at a stamp (s, device clock), with the arm mode.
+
+    A real arm adds what its controller measures: ``wrench``, the TCP force and torque (N, N m; fx,
+    fy, fz, tx, ty, tz in the base frame, UR's ``actual_TCP_force``), and ``safety_bits``, the robot's
+    safety status bits (UR's ``safety_status_bits``). Both are optional in the schema: the simulated arm
+    measures neither and leaves them out.
+    """
 
     q: tuple[float, ...]
     qd: tuple[float, ...] = (0.0,) * N_JOINTS
     mode: ArmMode = ArmMode.IDLE
     stamp: float = 0.0
+    wrench: tuple[float, ...] | None = None
+    safety_bits: int | None = None
 
     SCHEMA = "shoepack.arm_state/1"
 
@@ -171,10 +179,20 @@ class JointState:
         object.__setattr__(self, "qd", _finite_vector("qd", self.qd, N_JOINTS))
         object.__setattr__(self, "mode", ArmMode(self.mode))
         object.__setattr__(self, "stamp", _finite_number("stamp", self.stamp))
+        if self.wrench is not None:
+            object.__setattr__(self, "wrench", _finite_vector("wrench", self.wrench, 6))
+        if self.safety_bits is not None and (isinstance(self.safety_bits, bool) or not isinstance(self.safety_bits, int)
+                                             or self.safety_bits < 0):
+            raise MessageError(f"safety_bits: expected a non-negative integer, got {self.safety_bits!r}")
 
     def to_json(self) -> dict[str, Any]:
-        return {"schema": self.SCHEMA, "q": list(self.q), "qd": list(self.qd), "mode": str(self.mode),
-                "stamp": self.stamp}
+        out: dict[str, Any] = {"schema": self.SCHEMA, "q": list(self.q), "qd": list(self.qd), "mode": str(self.mode),
+                               "stamp": self.stamp}
+        if self.wrench is not None:
+            out["wrench"] = list(self.wrench)
+        if self.safety_bits is not None:
+            out["safety_bits"] = self.safety_bits
+        return out
 
     @classmethod
     def from_json(cls, obj: dict[str, Any]) -> JointState:
@@ -183,7 +201,7 @@ class JointState:
         except ValueError as exc:
             raise MessageError(f"mode: unknown arm mode {obj.get('mode')!r}") from exc
         return cls(q=obj.get("q"), qd=obj.get("qd", (0.0,) * N_JOINTS), mode=mode,  # type: ignore[arg-type]
-                   stamp=obj.get("stamp", 0.0))
+                   stamp=obj.get("stamp", 0.0), wrench=obj.get("wrench"), safety_bits=obj.get("safety_bits"))
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from domain.perceived import PerceivedShoe
 from domain.scene import ShoeState, VisibleSide
 from tests import fakes
 from tests.devices import DEVICES_COMMAND, REPO, DeviceFactory, DeviceProcess
+from tests.hal.drivers.fake_ur_fixture import fake_ur, fake_ur_factory  # noqa: F401 (fixtures: a fake UR controller)
 
 
 @pytest.fixture(autouse=True, scope="session")
@@ -59,8 +60,9 @@ def devices_command() -> tuple[str, ...]:
 def _device_processes() -> Iterator[DeviceFactory]:
     started: list[DeviceProcess] = []
 
-    def start(endpoint: str | None, *extra: str, ready_timeout: float = 30.0) -> DeviceProcess:
-        device = DeviceProcess(endpoint, *extra, ready_timeout=ready_timeout)
+    def start(endpoint: str | None, *extra: str, ready_timeout: float = 30.0,
+              command: tuple[str, ...] = DEVICES_COMMAND) -> DeviceProcess:
+        device = DeviceProcess(endpoint, *extra, ready_timeout=ready_timeout, command=command)
         started.append(device)
         return device
 
@@ -73,8 +75,9 @@ def _device_processes() -> Iterator[DeviceFactory]:
 
 @pytest.fixture
 def device_process() -> Iterator[DeviceFactory]:
-    """``device_process(endpoint, *extra, ready_timeout=30.0)``: start ``cell devices --sim`` serving on
-    ``endpoint`` (None: ``extra`` says where, ``--zenoh-config FILE``) and wait until it is ready.
+    """``device_process(endpoint, *extra, ready_timeout=30.0, command=DEVICES_COMMAND)``: start ``cell devices
+    --sim`` (or ``command``) serving on ``endpoint`` (None: ``extra`` says where, ``--zenoh-config FILE``) and
+    wait until it is ready.
 
     A test may stop or kill its processes itself; whatever still runs is stopped at teardown."""
     yield from _device_processes()

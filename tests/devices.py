@@ -17,16 +17,19 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 DEVICES_COMMAND: tuple[str, ...] = (sys.executable, "-m", "cell", "devices", "--sim")
+REAL_DEVICES_COMMAND: tuple[str, ...] = (sys.executable, "-m", "cell", "devices")
+"""Followed by ``--config STATION_TOML``: the real drivers (tests point them at a fake UR controller)."""
 
 
 class DeviceProcess:
     """`cell devices --sim` in a child process; stopped by its test, and always by the fixture that started it."""
 
-    def __init__(self, endpoint: str | None, *extra: str, ready_timeout: float = 30.0) -> None:
-        """``endpoint`` None: ``extra`` says where the devices serve (``--zenoh-config FILE``)."""
+    def __init__(self, endpoint: str | None, *extra: str, ready_timeout: float = 30.0,
+                 command: tuple[str, ...] = DEVICES_COMMAND) -> None:
+        """``endpoint`` None: ``extra`` says where the devices serve (``--zenoh-config FILE``, ``--config``)."""
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         where = () if endpoint is None else ("--endpoint", endpoint)
-        self.proc = subprocess.Popen([*DEVICES_COMMAND, *where, *extra], cwd=REPO, env=env,
+        self.proc = subprocess.Popen([*command, *where, *extra], cwd=REPO, env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.ready_line = self._wait_ready(ready_timeout)
 

@@ -40,10 +40,11 @@ from domain.scene import (
 )
 from hal.interfaces import DeviceError
 from hal.messages import MessageError, parse_payload
-from hal.sim.station import SimStation, StationServers
+from hal.sim.station import SimStation
 from hal.sim.world import CellWorld
 from hal.transport.clients import DEFAULT_TIMEOUT, ZenohDevice
 from hal.transport.keys import KeySpace
+from hal.transport.servers import StationServers
 from hal.transport.serving import Worker, query_worker
 from hal.transport.wire import log, query_payload, refusal, send_reply
 

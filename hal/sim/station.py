@@ -21,7 +21,7 @@ from hal.sim.clock import SimClock
 from hal.sim.devices import SimArm, SimCamera, SimGripper
 from hal.sim.hooks import EmptyWorld, WorldHooks
 from hal.transport.keys import KeySpace
-from hal.transport.servers import ArmServer, CameraServer, GripperServer
+from hal.transport.servers import StationServers, serve_devices
 
 
 class LockedHooks:
@@ -42,24 +42,6 @@ class LockedHooks:
     def render(self) -> tuple[NDArray[np.uint8], NDArray[np.uint16]]:
         with self._lock:
             return self.world.render()
-
-
-class StationServers:
-    """The three running servers of a station; ``close()`` stops them (safe twice)."""
-
-    def __init__(self, servers: list[ArmServer | GripperServer | CameraServer]) -> None:
-        self.servers = servers
-
-    def close(self) -> None:
-        for server in reversed(self.servers):
-            server.close()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.close()
 
 
 class SimStation:
@@ -84,17 +66,8 @@ class SimStation:
 
     def serve(self, session: zenoh.Session, keys: KeySpace) -> StationServers:
         """Start the arm, gripper and camera servers on ``session``; close the handle before the session."""
-        started: list[ArmServer | GripperServer | CameraServer] = []
-        try:
-            for server in (ArmServer(session, self.arm, keys, self.state_rate_hz),
-                           GripperServer(session, self.gripper, keys),
-                           CameraServer(session, self.camera, keys)):
-                server.start()
-                started.append(server)
-        except Exception:
-            StationServers(started).close()
-            raise
-        return StationServers(started)
+        return serve_devices(session, keys, arm=self.arm, gripper=self.gripper, camera=self.camera,
+                             state_rate_hz=self.state_rate_hz)
 
     def close(self) -> None:
         for device in (self.camera, self.gripper, self.arm):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import threading
 import time
+from types import TracebackType
 from typing import Any, Self
 
 import zenoh
@@ -344,3 +345,43 @@ class CameraServer(_DeviceServer):
             return
         self._seq += 1
         send_reply(query, encode_frame(frame), encoding=BYTES, attachment=stamp_attachment(self._seq))
+
+
+class StationServers:
+    """The running servers of a station; ``close()`` stops them, last started first (safe twice)."""
+
+    def __init__(self, servers: list[_DeviceServer]) -> None:
+        self.servers = servers
+
+    def close(self) -> None:
+        for server in reversed(self.servers):
+            server.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def serve_devices(session: zenoh.Session, keys: KeySpace, *, arm: WatchdogArm | None = None,
+                  gripper: Gripper | None = None, camera: Camera | None = None,
+                  state_rate_hz: float = 500.0) -> StationServers:
+    """Start a server for each device given, on ``session``; if one fails to start, the others are closed."""
+    started: list[_DeviceServer] = []
+    pending: list[_DeviceServer] = []
+    if arm is not None:
+        pending.append(ArmServer(session, arm, keys, state_rate_hz))
+    if gripper is not None:
+        pending.append(GripperServer(session, gripper, keys))
+    if camera is not None:
+        pending.append(CameraServer(session, camera, keys))
+    try:
+        for server in pending:
+            server.start()
+            started.append(server)
+    except Exception:
+        StationServers(started).close()
+        raise
+    return StationServers(started)

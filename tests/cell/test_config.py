@@ -31,6 +31,10 @@ def test_production_example_uses_its_explicit_zenoh_file_and_keypointnet() -> No
     assert config.zenoh_config == EXAMPLES / "production-zenoh.json5"
     assert json.loads(config.zenoh().get_json("mode")) == "client"
     assert config.timeouts.pair_s == 900.0
+    assert config.arm is not None and config.arm.speed_fraction == 0.25 and config.arm.serial == "20235500001"
+    assert config.gripper is not None and str(config.gripper.close_valve) == "tool digital output 0"
+    assert config.gripper.close_valve.bit == 16 and config.gripper.open_valve is not None
+    assert config.realsense is not None and config.realsense.serial == "123456789012"
 
 
 def _write(tmp_path: Path, text: str) -> Path:
@@ -59,6 +63,19 @@ def _write(tmp_path: Path, text: str) -> Path:
     ("[faults]\ninject = ['slip@0']\n", "faults.inject: fault 'slip@0': the step is 1-based"),
     ("[faults]\nseed = -1\n", "faults.seed: -1 is outside"),
     ("[station]\nsimulated = false\n[faults]\ninject = ['slip']\n", "faults.inject: faults act on the simulator"),
+    ("[arm]\nhost = '127.0.0.2'\n", "[arm]: real device tables need station.simulated = false"),
+    ("[station]\nsimulated = false\n[arm]\nspeed_fraction = 0.5\n", "arm.host: required"),
+    ("[station]\nsimulated = false\n[arm]\nhost = 'robot one'\n", "arm.host: 'robot one' is neither"),
+    ("[station]\nsimulated = false\n[arm]\nhost = 'r'\nspeed_fraction = 2\n", "arm.speed_fraction: 2 is outside"),
+    ("[station]\nsimulated = false\n[arm]\nhost = 'r'\nworkspace_min = [1, 0, 0]\nworkspace_max = [0, 1, 1]\n",
+     "arm.workspace_min (1.0, 0.0, 0.0) must be below workspace_max"),
+    ("[station]\nsimulated = false\n[gripper]\nclose_valve = 'tool:2'\n", "gripper.close_valve: index: a tool digital output is 0..1"),
+    ("[station]\nsimulated = false\n[gripper]\nclose_valve = 'valve'\n", "gripper.close_valve: expected \"tool:N\""),
+    ("[station]\nsimulated = false\n[gripper]\nclose_valve = 'tool:0'\nopen_valve = 'tool:0'\n",
+     "gripper.open_valve: tool digital output 0 is also the close valve"),
+    ("[station]\nsimulated = false\n[realsense]\nserial = 'x'\nfps = 60\n", "realsense.fps: 60 is not a D415 rate"),
+    ("[station]\nsimulated = false\n[arm]\nhost = 'r'\nwatchdog_s = 0.1\n",
+     "arm.watchdog_s: 0.1 s is shorter than a servoStop from the station's top speed"),
 ])
 def test_a_bad_config_is_refused_naming_file_key_and_problem(tmp_path: Path, text: str, expected: str) -> None:
     path = _write(tmp_path, text)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from hal.messages import MAX_PAYLOAD_BYTES, GripperCommand, JointTrajectory
+from hal.messages import MAX_PAYLOAD_BYTES, GripperCommand, JointState, JointTrajectory, MessageError
 from hal.robot import HOME_Q
 
 if TYPE_CHECKING:
@@ -134,3 +134,23 @@ def test_bad_gripper_commands_are_refused_by_name_and_the_gripper_keeps_serving(
     assert reply["ok"] is False and expected in reply["error"], reply
     assert served.world.gripper_calls == []
     assert served.gripper.command(GripperCommand(close=True)).closed  # still serving
+
+
+@pytest.mark.parametrize(("fields", "expected"), [
+    ({"wrench": [1.0, 2.0, 3.0]}, "wrench: expected 6 values"),
+    ({"wrench": [0.0, 0.0, float("nan"), 0.0, 0.0, 0.0]}, "wrench[2]"),
+    ({"safety_bits": -1}, "safety_bits: expected a non-negative integer"),
+    ({"safety_bits": "normal"}, "safety_bits: expected a non-negative integer"),
+])
+def test_a_malformed_measured_field_of_an_arm_state_is_refused_by_name(fields: dict[str, object],
+                                                                       expected: str) -> None:
+    state = {"schema": JointState.SCHEMA, "q": [0.0] * 6, "mode": "idle", "stamp": 1.0, **fields}
+    with pytest.raises(MessageError) as err:
+        JointState.from_json(state)
+    assert expected in str(err.value)
+
+
+def test_the_measured_fields_of_a_real_arm_round_trip_and_the_simulated_arm_leaves_them_out() -> None:
+    measured = JointState((0.0,) * 6, wrench=(1.0, 2.0, 3.0, 0.1, 0.2, 0.3), safety_bits=1)
+    assert JointState.from_json(measured.to_json()) == measured
+    assert set(JointState((0.0,) * 6).to_json()) == {"schema", "q", "qd", "mode", "stamp"}
