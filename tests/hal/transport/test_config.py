@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import threading
 from pathlib import Path
 
 import pytest
+import zenoh
 
 from hal.transport.config import (
     DEFAULT_ENDPOINT,
@@ -32,8 +34,15 @@ def test_pure_in_process_session_has_no_endpoints_and_still_delivers_locally() -
     assert json.loads(config.get_json("listen/endpoints")) == []
     with open_session(config) as session:
         got: list[bytes] = []
-        sub = session.declare_subscriber("t/x", lambda s: got.append(s.payload.to_bytes()))
+        arrived = threading.Event()
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            got.append(sample.payload.to_bytes())
+            arrived.set()
+
+        sub = session.declare_subscriber("t/x", on_sample)
         session.put("t/x", b"hello")
+        arrived.wait(10.0)  # delivered on zenoh's own thread, not inside put(); a hang guard only
         sub.undeclare()
     assert got == [b"hello"]
 
