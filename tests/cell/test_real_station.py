@@ -81,6 +81,10 @@ def test_the_controller_drives_the_real_drivers_over_the_same_keys(
             target = q0 + np.array([0.2, -0.1, 0.1, 0.0, 0.2, 0.0])
             final = arm.execute(plan_joint_move(q0, target, speed_scale=0.3), timeout=30.0)
             assert np.allclose(final.q, target, atol=3e-3) and np.allclose(fake.status()["q"], target, atol=3e-3)
+            slow = plan_joint_move(target, target + np.array([0, 0, 0, 0, 0, 0.6]), speed_scale=0.1)
+            assert slow.duration > 1.0  # longer than the 0.5 s watchdog: only the controller's heartbeats keep it going
+            arm.execute(slow, timeout=30.0)
+            target = np.array(slow.points[-1].q)
             with pytest.raises(CommandRefusedError, match="over the station's limit"):  # speed_fraction 0.5
                 arm.execute(plan_joint_move(target, target + np.array([0, 0, 0, 0, 0, 1.0]), speed_scale=1.0),
                             timeout=30.0)
