@@ -145,7 +145,9 @@ class Assess(py_trees.behaviour.Behaviour):
 
     One limit has a way out: when the contact drop keeps missing (a shoe that jams on the rim or
     bounces back out), the pair goes on without the contact method, toppling the top shoe to its
-    side and placing it like any side shoe, instead of ending. The switch lasts for this pair.
+    side and placing it like any side shoe, instead of ending. The switch lasts for this pair. It is
+    a recovery, so a tree without retries (``max_retries_per_step = 0``: the paper's open loop) has
+    none: its first missed step ends the pair, whatever the step.
     """
 
     def __init__(self, name: str) -> None:
@@ -176,7 +178,7 @@ class Assess(py_trees.behaviour.Behaviour):
             if missed:
                 progress.retries += 1
                 tries = progress.attempts[pending.signature] = progress.attempts.get(pending.signature, 0) + 1
-                if (tries > params.max_retries_per_step and params.use_contact
+                if (tries > params.max_retries_per_step > 0 and params.use_contact
                         and pending.signature.startswith(decisions.CONTACT_PLACE)):
                     self.blackboard.set(wm.PARAMS, params.replace(use_contact=False))
                     progress.fallbacks.append(f"{pending.signature} missed {tries} times: going on without "

@@ -248,3 +248,13 @@ def test_a_contact_drop_that_keeps_missing_hands_the_pair_to_the_toppling_path(
     skills = [s.skill for s in progress.steps]
     assert skills == ["place_first"] + ["contact_place"] * 3 + ["topple_top", "place_second"]
     assert progress.fallbacks and "without the contact method" in progress.fallbacks[0]
+
+
+def test_open_loop_has_no_fallback_either(run: RunTree, fake_world: type[FakeWorld]) -> None:
+    # No retries means no recovery of any kind: the first missed contact drop ends the pair.
+    world = fake_world.of("top+side", faults={1: contact_lands_on_table_top})
+    root, progress, _ = run(world, max_retries_per_step=0, max_retries_per_pair=0)
+    assert root.status == Status.FAILURE and not world.packed
+    assert [s.skill for s in progress.steps if s.skill != "go_home"] == ["place_first", "contact_place"]
+    assert not progress.fallbacks
+    assert progress.failure is not None and "contact_place" in progress.failure
