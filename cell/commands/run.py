@@ -22,6 +22,7 @@ import argparse
 import contextlib
 import json
 import math
+import secrets
 import signal
 import sys
 import threading
@@ -45,6 +46,9 @@ if TYPE_CHECKING:
 __all__ = ["PAIR_TIMEOUT_S", "STAGES", "PairHooks", "add_parser", "pack_pair", "pick_combo", "run"]
 
 CONTROL_ON_STATION = "station"
+
+DRAWN_SEEDS = 100_000
+"""A run without --seed draws one below this (printed, so the run can be repeated)."""
 """``--control station``: serve PackML control on the station's own session rather than a loopback listener."""
 DEFAULT_PERCEPTION = "keypointnet"
 """Perception when ``--perception`` is not given: the camera pipeline, as on a real station."""
@@ -66,7 +70,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                    help="tree name or file (default: the shipped tree named as the shoe type)")
     p.add_argument("--combo", default="random", choices=COMBINATIONS + ("random",),
                    help="initial combination (default random)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the world (pair i uses seed+i)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="seed of the world (pair i uses seed+i); without it a seed is drawn and printed, so any run "
+                        "can be repeated")
     p.add_argument("--pairs", type=int, default=1, help="number of pairs (default 1)")
     p.add_argument("--no-contact", action="store_true", help="never place by contact: topple every top to side")
     p.add_argument("--json", action="store_true", help="one JSON summary per pair on stdout (progress on stderr)")
@@ -120,6 +126,9 @@ def run(args: argparse.Namespace) -> int:
     if args.no_log and args.log is not None:
         return _fail("--no-log and --log contradict each other: give one")
     out = sys.stderr if args.json else sys.stdout
+    if args.seed is None:
+        args.seed = secrets.randbelow(DRAWN_SEEDS)
+        print(f"cell run: seed {args.seed} (drawn; --seed {args.seed} repeats this run)", file=out, flush=True)
     overrides = {"use_contact": False} if args.no_contact else None
     spec: TreeSpec | None = None
     recorder = None

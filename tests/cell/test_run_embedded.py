@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -98,3 +99,18 @@ def test_unusable_weights_are_named_and_the_station_shuts_down_quietly(
     err = capsys.readouterr().err
     assert f"cell run: {bad}: not a readable KeypointNet weights file" in err
     assert "Traceback" not in err and "tick failed" not in err  # the servers stopped before the devices closed
+
+
+def test_without_a_seed_a_run_draws_one_prints_it_and_that_seed_repeats_the_run(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["run", "--combo", "random", "--perception", "oracle", "--in-process", "--json", "--no-log"]
+    main(argv)
+    first = capsys.readouterr()
+    drawn = re.search(r"cell run: seed (\d+) \(drawn; --seed \1 repeats this run\)", first.err)
+    assert drawn is not None, first.err
+    summary = json.loads(first.out.splitlines()[0])
+    assert summary["seed"] == int(drawn.group(1))
+    main([*argv, "--seed", drawn.group(1)])
+    again = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert (again["combo"], [s["skill"] for s in again["steps"]]) == (summary["combo"],
+                                                                      [s["skill"] for s in summary["steps"]])
