@@ -89,7 +89,8 @@ class URArm(WatchdogArm):
         self._idle = threading.Event()
         self._idle.set()
         self._lock = threading.Lock()
-        self._latched: str | None = None  # why the arm refuses motion until reset, when the robot itself does not say
+        self._latched: tuple[ArmMode, str] | None = None
+        """The mode this driver holds until reset, and why, where the robot itself does not say (a watchdog stop)."""
         self._last: _LastMotion | None = None
         self._data = self.robot.create_data()
 
@@ -134,7 +135,7 @@ class URArm(WatchdogArm):
         if mode is not ArmMode.IDLE:
             return mode, why
         if self._latched is not None:
-            return (ArmMode.PROTECTIVE_STOP if self._latched.startswith("watchdog") else ArmMode.FAULT), self._latched
+            return self._latched
         if self._busy:
             return ArmMode.MOVING, None
         if self._last is not None and self._last.outcome == "stopped":
@@ -182,10 +183,10 @@ class URArm(WatchdogArm):
                 self._idle.set()
         detail = str(info.get("detail", "")) if isinstance(info, dict) else str(info)
         self._last = _LastMotion(outcome, detail)
-        if outcome == "watchdog":
-            self._latched = f"watchdog: {detail}"
+        if outcome == "watchdog":  # what the simulated arm does too: a protective stop until reset
+            self._latched = (ArmMode.PROTECTIVE_STOP, f"watchdog: {detail}")
         elif outcome == "fault":
-            self._latched = detail
+            self._latched = (ArmMode.FAULT, detail)
         if outcome != "completed":
             final = self.read_state()
             ran = info.get("ran_s", 0.0) if isinstance(info, dict) else 0.0
