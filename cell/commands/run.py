@@ -191,6 +191,9 @@ def run(args: argparse.Namespace) -> int:
     finally:
         station.close()
     _print_totals(summaries, out)
+    if recorder is not None:
+        print(f"cell run: recorded {len(summaries)} pair(s) in {recorder.root}/pair-NNN/ (perceive-NN.png frames "
+              "with the keypoints, tree-NN.txt, summary.json)", file=out, flush=True)
     if end_reason is not None:
         print(f"cell run: ended early: {end_reason}", file=sys.stderr)
     complete = len(summaries) == args.pairs if args.control is None else len(summaries) >= 1

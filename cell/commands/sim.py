@@ -65,8 +65,22 @@ def _report(args: argparse.Namespace, shoe: ShoeModel, result: sec.SectionResult
     if args.json:
         print(json.dumps(outcome))
     else:
-        print(" ".join(f"{k}={v}" for k, v in outcome.items()))
+        print(describe(outcome))
     return 0
+
+
+_PLACEMENTS = {"table": "on the table", "in_box": "in the box", "on_edge": "on the box's edge",
+               "fell_off": "off the table"}
+
+
+def describe(outcome: dict[str, object]) -> str:
+    """The outcome for a person: rounded numbers with their units, the picture's path on its own line."""
+    settled = f"settled after {outcome['time_s']:.2f} s" if outcome["settled"] else \
+        f"still moving after {outcome['time_s']:.2f} s"
+    where = _PLACEMENTS.get(str(outcome["placement"]), str(outcome["placement"]))
+    text = (f"{outcome['shoe']}, {outcome['experiment']}: {outcome['label']} ({outcome['state']} state) {where}, "
+            f"rolled {outcome['roll_deg']:.1f} deg, {settled}")
+    return text + (f"\npicture: {outcome['picture']}" if "picture" in outcome else "")
 
 
 def _topple(args: argparse.Namespace) -> int:

@@ -43,9 +43,11 @@ def test_a_person_sees_each_stage_and_step_and_a_summary(capsys: pytest.CaptureF
     assert "summary: 1/1 pairs packed" in out
 
 
-def test_record_writes_frames_with_keypoints_tree_snapshots_and_the_summary(tmp_path: Path) -> None:
+def test_record_writes_frames_with_keypoints_tree_snapshots_and_the_summary(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--combo", "side+side-io", "--seed", "3", "--record", str(tmp_path), "--json",
                  "--perception", "oracle"]) == 0
+    assert f"recorded 1 pair(s) in {tmp_path}/pair-NNN/" in capsys.readouterr().err  # a person learns where
     pair = tmp_path / "pair-000"
     frames = sorted(pair.glob("perceive-*.png"))
     trees = sorted(pair.glob("tree-*.txt"))
