@@ -57,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from cell.bench import report, suites
+    from cell.bench.causes import cause_markdown, cause_table
     from cell.bench.runner import run_trials
     from cell.bench.store import ResultStore
 
@@ -78,8 +79,11 @@ def _run(args: argparse.Namespace) -> int:
         rows = report.packing_rows(records)
         report.plot_packing(rows, args.out / "packing.png")
         summary["packing"] = rows
+        causes = cause_table(r["result"] for r in records if r["spec"]["mode"] == "closed_loop")
+        summary["packing_failure_causes"] = causes
         sections.append(f"## Packing success (simulation, perception {perception}) vs the paper\n\n" + _packing_goal(rows) + "\n\n"
-                        + report.packing_markdown(rows) + "\n\n![packing](packing.png)")
+                        + report.packing_markdown(rows) + "\n\n![packing](packing.png)\n\n"
+                        + "### Failed closed-loop pairs by cause (cell/bench/causes.py)\n\n" + cause_markdown(causes))
     if args.suite in ("counts", "all"):
         specs = suites.counts_specs(args.seed, shoe=single)
         run_trials(specs, suites.pack_trial, store, args.jobs, "counts", not args.no_progress)
