@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 from hal.robot import UR5E_LIMITS
+from hal.trajectory_limits import START_TOLERANCE
 
 OUTPUT_KINDS = ("tool", "standard")
 """Where a valve hangs: the tool flange's digital outputs (0-1) or the control box's standard ones (0-7)."""
@@ -56,7 +57,9 @@ class URArmConfig:
     workspace_max: tuple[float, float, float] = (0.9, 0.9, 1.0)
     watchdog_s: float = 0.5
     stop_deceleration: float = 10.0
-    settle_tolerance_rad: float = 2e-3
+    settle_tolerance_rad: float = 5e-4
+    """How close to the trajectory's end a motion must settle: under half the start tolerance the next
+    segment of a skill is checked against (hal.trajectory_limits.START_TOLERANCE), as it was planned there."""
     settle_timeout_s: float = 1.0
     connect_timeout_s: float = 15.0
     probe_timeout_s: float = 2.0
@@ -80,7 +83,7 @@ class URArmConfig:
                              "on every axis")
         _positive("watchdog_s", self.watchdog_s, 0.0, 10.0)
         _positive("stop_deceleration", self.stop_deceleration, 0.0, 40.0)
-        _positive("settle_tolerance_rad", self.settle_tolerance_rad, 0.0, 0.1)
+        _positive("settle_tolerance_rad", self.settle_tolerance_rad, 0.0, START_TOLERANCE / 2)
         for field in ("settle_timeout_s", "connect_timeout_s", "probe_timeout_s"):
             _positive(field, getattr(self, field), 0.0, 600.0)
         stop_s = max(self.velocity_limits) / self.stop_deceleration

@@ -20,6 +20,7 @@ from hal.drivers.ur_config import URArmConfig
 from hal.drivers.ur_link import WrongRobotError
 from hal.interfaces import CommandRefusedError, DeviceUnavailableError
 from hal.messages import ArmMode, JointTrajectory, TrajectoryPoint
+from hal.trajectory_limits import START_TOLERANCE
 from skills.trajectory import plan_joint_move
 from tests.hal.drivers.fake_ur_fixture import FAKE_HOST, FakeUR, require_ur_rtde
 
@@ -129,8 +130,8 @@ def test_a_trajectory_is_streamed_with_servoj_and_ends_where_it_was_planned(
         stop.set()
     target = np.array(traj.points[-1].q)
     status = fake.status()
-    assert np.allclose(status["q"], target, atol=3e-3)
-    assert np.allclose(final.q, target, atol=3e-3) and final.mode is ArmMode.IDLE
+    assert np.allclose(status["q"], target, atol=START_TOLERANCE / 2)  # a skill's next segment starts there
+    assert np.allclose(final.q, target, atol=START_TOLERANCE / 2) and final.mode is ArmMode.IDLE
     assert status["commands"].get("servoJ", 0) >= 0.8 * traj.duration * 500  # one target per 2 ms cycle
     assert status["commands"].get("servoStop", 0) >= 1
 
