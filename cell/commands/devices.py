@@ -24,6 +24,8 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+import zenoh
+
 from cell.commands.arguments import loopback_endpoint
 from cell.config import StationConfig, load_station_config
 from domain.catalogue import default_shoe, load_shoe
@@ -122,6 +124,16 @@ def _watchdog(text: str) -> float | None:
     return value or None
 
 
+def _listening_session(zenoh_config: Path | None, endpoint: str, lease_ms: int) -> zenoh.Session | None:
+    """The devices' session: the explicit json5 config, else a loopback listener; None (said why) if it fails."""
+    try:
+        return open_session(load_config(zenoh_config) if zenoh_config is not None
+                            else loopback_config(listen=[endpoint], lease_ms=lease_ms))
+    except (ConnectionError, FileNotFoundError, ValueError) as exc:
+        print(f"cell devices: {exc}", file=sys.stderr)
+        return None
+
+
 def _real_station(args: argparse.Namespace) -> tuple[RealStation, StationConfig]:
     """The station config's real devices, connected; raises ValueError, FileNotFoundError or DeviceError."""
     config = load_station_config(args.config)
@@ -175,13 +187,9 @@ def _serve_sim(args: argparse.Namespace, hooks_factory: HooksFactory | None, sto
     except (FileNotFoundError, ValueError) as exc:
         print(f"cell devices: {exc}", file=sys.stderr)
         return 2
-    try:
-        config = (load_config(args.zenoh_config) if args.zenoh_config is not None
-                  else loopback_config(listen=[args.endpoint], lease_ms=args.lease_ms))
-        session = open_session(config)
-    except (ConnectionError, FileNotFoundError, ValueError) as exc:
+    session = _listening_session(args.zenoh_config, args.endpoint, args.lease_ms)
+    if session is None:
         host.close()
-        print(f"cell devices: {exc}", file=sys.stderr)
         return 1
     try:
         servers: Any = host.serve(session, keys)
@@ -220,13 +228,9 @@ def _serve_real(args: argparse.Namespace, stop: threading.Event) -> int:
         print(f"cell devices: {exc}\n(`cell doctor --config {args.config}` checks each device and says what to do)",
               file=sys.stderr)
         return 1
-    try:
-        zenoh_config = (load_config(config.zenoh_config) if config.zenoh_config is not None
-                        else loopback_config(listen=[config.connect[0]], lease_ms=config.lease_ms))
-        session = open_session(zenoh_config)
-    except (ConnectionError, FileNotFoundError, ValueError) as exc:
+    session = _listening_session(config.zenoh_config, config.connect[0], config.lease_ms)
+    if session is None:
         station.close()
-        print(f"cell devices: {exc}", file=sys.stderr)
         return 1
     try:
         with station.serve(session, config.keys):

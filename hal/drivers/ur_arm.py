@@ -129,7 +129,7 @@ class URArm(WatchdogArm):
     def mode_now(self, snap: RobotSnapshot | None = None) -> tuple[ArmMode, str | None]:
         """The arm's mode and why, from the robot's state, the link, and what this driver latched."""
         snap = snap or self.link.snapshot()
-        if self.link.lost is not None or not self.link.present():
+        if self.link.lost is not None or not self.link.present(snap):
             return ArmMode.FAULT, f"link to the robot lost: {self.link.lost or 'no fresh state'}"
         mode, why = robot_mode(snap)
         if mode is not ArmMode.IDLE:

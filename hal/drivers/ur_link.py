@@ -161,11 +161,11 @@ class URLink:
     def is_open(self) -> bool:
         return self._process is not None
 
-    def present(self) -> bool:
-        """The worker runs and its state is fresh and connected: what ``device_present`` reports."""
+    def present(self, snap: RobotSnapshot | None = None) -> bool:
+        """The worker runs and its state (``snap``, else the latest) is fresh and connected: ``device_present``."""
         if self._process is None or not self._process.is_alive():
             return False
-        snap = self.snapshot()
+        snap = snap or self.snapshot()
         return snap.connected and snap.age_s < self.stale_after_s
 
     @property

@@ -127,9 +127,9 @@ class _Link:
         next_t = time.monotonic()
         last_stamp, last_new = -1.0, time.time()
         while self.running:
+            row = [0.0] * STATE_SIZE
             try:
                 connected = r.isConnected()
-                row = [0.0] * STATE_SIZE
                 row[STAMP] = r.getTimestamp()
                 row[Q] = r.getActualQ()
                 row[QD] = r.getActualQd()

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -26,6 +25,7 @@ from hal.transport.keys import KeySpace
 from skills.trajectory import plan_joint_move
 from tests.devices import REAL_DEVICES_COMMAND, REPO, DeviceFactory
 from tests.hal.drivers.fake_ur_fixture import FAKE_HOST, FakeUR, require_ur_rtde
+from tests.waiting import wait_until
 
 FakeFactory = Callable[..., FakeUR]
 
@@ -92,20 +92,13 @@ def test_the_controller_drives_the_real_drivers_over_the_same_keys(
             assert fake.status()["digital_output_bits"] & (1 << 16)
             assert not gripper.command(GripperCommand(close=False), timeout=5.0).closed
             fake.set_wrench([1.0, -2.0, 30.0, 0.1, 0.2, -0.3])
-            _until(lambda: arm.read_state().wrench == (1.0, -2.0, 30.0, 0.1, 0.2, -0.3), "the TCP wrench")
+            wait_until(lambda: arm.read_state().wrench == (1.0, -2.0, 30.0, 0.1, 0.2, -0.3), "arm/state shows the TCP wrench")
             fake.protective_stop()
-            _until(lambda: arm.read_state().mode is ArmMode.PROTECTIVE_STOP, "the robot's protective stop")
+            wait_until(lambda: arm.read_state().mode is ArmMode.PROTECTIVE_STOP, "arm/state shows the robot's protective stop")
             assert (arm.read_state().safety_bits or 0) & (1 << 2)  # UR's safety status bit 2: protective stop
             arm.reset()
             assert arm.read_state_since(time.time(), timeout=5.0).mode is ArmMode.IDLE
     assert devices.stop() == 0
-
-
-def _until(condition: Callable[[], bool], what: str, timeout: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, f"arm/state never showed {what}"
-        time.sleep(0.02)
 
 
 def test_a_device_that_does_not_connect_stops_the_devices_process_with_the_reason(
@@ -152,15 +145,9 @@ def test_the_doctor_checks_each_device_and_names_the_next_step(tmp_path: Path, f
 def test_the_doctor_reports_a_robot_that_accepts_and_never_answers(tmp_path: Path,
                                                                    fake_ur_factory: FakeFactory) -> None:
     fake_ur_factory("--mute")
-    started = time.monotonic()
-    result: list[subprocess.CompletedProcess[str]] = []
-    thread = threading.Thread(target=lambda: result.append(_doctor(_station(tmp_path, free_loopback_endpoint()))))
-    thread.start()
-    thread.join(60.0)
-    assert result, "the doctor did not finish"
-    assert time.monotonic() - started < 60.0  # hang guard (the bound: reported within 30 s)
-    rows = result[0].stdout
-    assert result[0].returncode == 1
+    done = _doctor(_station(tmp_path, free_loopback_endpoint()), timeout=60.0)  # hang guard: raises if it blocks
+    rows = done.stdout
+    assert done.returncode == 1
     assert _row(rows, "arm", "RTDE port 30004").startswith("FAIL") and "did not answer within 1 s" in rows
     assert "-> check the cable" in rows and _row(rows, "arm", "connect").startswith("skip")
 

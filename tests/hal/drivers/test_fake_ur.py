@@ -12,13 +12,13 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
 from typing import Any
 
 import pytest
 
 from tests.hal.drivers.fake_ur import INITIAL_Q
 from tests.hal.drivers.fake_ur_fixture import REPO, FakeUR, FakeURError, FakeURFactory, HostLock, require_ur_rtde
+from tests.waiting import wait_until
 
 CLIENT_TIMEOUT_S = 60.0
 _PRELUDE = '''
@@ -346,10 +346,8 @@ def test_a_muted_fake_accepts_and_never_answers_so_a_constructor_hangs(fake_ur_f
     child = subprocess.Popen([sys.executable, "-c", construct, fake.host], cwd=REPO,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + CLIENT_TIMEOUT_S
-        while fake.status()["connections_total"].get("30004", 0) < 1:
-            assert time.monotonic() < deadline, "the child never connected"
-            time.sleep(0.02)
+        wait_until(lambda: fake.status()["connections_total"].get("30004", 0) >= 1, "the child connects",
+                   CLIENT_TIMEOUT_S)
         with pytest.raises(subprocess.TimeoutExpired):
             child.wait(timeout=2.0)  # connected, and the constructor does not return
     finally:

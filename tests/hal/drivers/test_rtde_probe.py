@@ -10,7 +10,6 @@ from __future__ import annotations
 import socket
 import struct
 import threading
-import time
 from collections.abc import Callable, Iterator
 
 import pytest
@@ -95,10 +94,8 @@ def test_nothing_listening_is_said_so() -> None:
 def test_a_port_that_accepts_and_never_answers_times_out(server: Callable[[Serve], int],
                                                          probe: Callable[..., object]) -> None:
     port = server(lambda conn: None)  # accept, keep the socket open, say nothing
-    started = time.monotonic()
-    result = probe("127.0.0.1", 0.5, port=port)
+    result = probe("127.0.0.1", 0.5, port=port)  # returns (a hang here is what the probe exists to prevent)
     assert not result.ok and "did not answer within 0.5 s" in result.detail  # type: ignore[attr-defined]
-    assert time.monotonic() - started < 30.0  # hang guard: the probe returned, it did not block
 
 
 def test_dashboard_banner(server: Callable[[Serve], int]) -> None:

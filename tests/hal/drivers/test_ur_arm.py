@@ -23,6 +23,7 @@ from hal.messages import ArmMode, JointTrajectory, TrajectoryPoint
 from hal.trajectory_limits import START_TOLERANCE
 from skills.trajectory import plan_joint_move
 from tests.hal.drivers.fake_ur_fixture import FAKE_HOST, FakeUR, require_ur_rtde
+from tests.waiting import wait_until
 
 pytestmark = pytest.mark.usefixtures("ur_rtde_available")
 
@@ -100,11 +101,8 @@ def _interrupted(arm: URArm, fake: FakeUR, interrupt: Callable[[], object], *,
     return result[0]
 
 
-def _wait_moving(fake: FakeUR, q0: np.ndarray, timeout: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout
-    while np.max(np.abs(np.array(fake.status()["q"]) - q0)) < 0.01:
-        assert time.monotonic() < deadline, "the fake arm never started moving"
-        time.sleep(0.01)
+def _wait_moving(fake: FakeUR, q0: np.ndarray) -> None:
+    wait_until(lambda: np.max(np.abs(np.array(fake.status()["q"]) - q0)) >= 0.01, "the fake arm starts moving")
 
 
 def test_connect_reads_the_robots_state_and_identity(arm_on: Callable[..., tuple[URArm, FakeUR]]) -> None:
@@ -204,18 +202,12 @@ def test_an_emergency_stop_refuses_reset_until_the_button_is_released(
     assert arm.read_state().mode is ArmMode.IDLE
 
 
-def _wait_mode(arm: URArm, *modes: ArmMode, timeout: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout
-    while arm.read_state().mode not in modes:
-        assert time.monotonic() < deadline, f"arm mode stayed {arm.read_state().mode}, expected one of {modes}"
-        time.sleep(0.01)
+def _wait_mode(arm: URArm, *modes: ArmMode) -> None:
+    wait_until(lambda: arm.read_state().mode in modes, f"the arm's mode becomes one of {modes}")
 
 
-def _wait_absent(arm: URArm, timeout: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout
-    while arm.device_present():
-        assert time.monotonic() < deadline, "the arm still reads as present after its link died"
-        time.sleep(0.01)
+def _wait_absent(arm: URArm) -> None:
+    wait_until(lambda: not arm.device_present(), "the arm reads as absent after its link died")
 
 
 def test_a_silent_controller_stops_the_motion_by_the_watchdog(arm_on: Callable[..., tuple[URArm, FakeUR]]) -> None:
@@ -234,10 +226,7 @@ def test_the_robots_own_watchdog_stops_its_program_when_the_link_process_dies(
     arm, fake = arm_on(watchdog_s=0.2, speed_fraction=0.4)
     assert fake.status()["program_running"]
     arm.link._process.kill()  # the device server's worker is gone: nobody kicks the robot's watchdog
-    deadline = time.monotonic() + 10.0
-    while fake.status()["program_running"]:
-        assert time.monotonic() < deadline, "the robot's RTDE watchdog never stopped the program"
-        time.sleep(0.02)
+    wait_until(lambda: not fake.status()["program_running"], "the robot's RTDE watchdog stops the program")
     assert fake.status()["watchdog_fired"]
     _wait_mode(arm, ArmMode.FAULT)
     _wait_absent(arm)
