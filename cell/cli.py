@@ -22,6 +22,9 @@ COMMAND_MODULES: tuple[str, ...] = (
     "cell.commands.control",
     "cell.commands.calibrate",
     "cell.commands.doctor",
+    "cell.commands.replay",
+    "cell.commands.router",
+    "cell.commands.hmi",
 )
 
 

@@ -75,6 +75,8 @@ class StationConfig:
     """``[realsense]``: the D415 (serial number, mode, frame age)."""
     state_rate_hz: float = 500.0
     """``[arm] state_rate_hz``: how often ``arm/state`` is published."""
+    hmi_token_file: Path | None = None
+    """``[hmi] token_file``: the operator token ``cell hmi`` requires of every command (docs/hmi.md)."""
 
     @property
     def keys(self) -> KeySpace:
@@ -199,6 +201,7 @@ _SCHEMA: dict[str, dict[str, Check]] = {
     "timeouts": {"device_wait_s": _number(0.1, 600.0), "command_s": _number(0.1, 600.0),
                  "capture_s": _number(0.1, 600.0), "pair_s": _number(1.0, 86_400.0)},
     "faults": {"inject": _faults, "seed": _integer(0, 2**63 - 1)},
+    "hmi": {"token_file": _file},
     "arm": {"host": _string, "serial": _string, "rtde_frequency_hz": _number(1.0, 500.0),
             "state_rate_hz": _number(1.0, 1000.0), "servo_lookahead_s": _number(0.03, 0.2),
             "servo_gain": _number(100.0, 2000.0), "speed_fraction": _number(0.01, 1.0),
@@ -291,7 +294,8 @@ def _build(path: Path, v: dict[tuple[str, str], Any]) -> StationConfig:
         world_T_camera=tuple(tuple(float(x) for x in r) for r in pose), perception=mode,
         weights=v.get(("perception", "weights")), noise_m=v.get(("perception", "noise_m"), 0.0), timeouts=timeouts,
         faults=faults, fault_seed=v.get(("faults", "seed")), arm=devices.get("arm"), gripper=devices.get("gripper"),
-        realsense=devices.get("realsense"), state_rate_hz=v.get(("arm", "state_rate_hz"), defaults.state_rate_hz))
+        realsense=devices.get("realsense"), state_rate_hz=v.get(("arm", "state_rate_hz"), defaults.state_rate_hz),
+        hmi_token_file=v.get(("hmi", "token_file")))
 
 
 def _device_configs(path: Path, v: dict[tuple[str, str], Any]) -> dict[str, Any]:

@@ -7,6 +7,7 @@ plan has passed :func:`skills.checks.check_plan` before a planner returns it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -88,6 +89,23 @@ class MotionPlan:
     @property
     def q_start(self) -> NDArray[np.float64]:
         return self.motions[0].segment.q[0] if self.motions else np.full(6, np.nan)
+
+    def to_json(self) -> dict[str, Any]:
+        """The plan as a recording and an HMI show it: the skill, what it expects, and each step in order."""
+        steps: list[dict[str, Any]] = []
+        for step in self.steps:
+            if isinstance(step, ArmMotion):
+                steps.append({"kind": "arm", "purpose": step.purpose, "contact": step.contact,
+                              "duration_s": round(float(step.duration), 4),
+                              "q_start": [round(float(v), 6) for v in step.segment.q[0]],
+                              "q_end": [round(float(v), 6) for v in step.segment.q[-1]]})
+            else:
+                steps.append({"kind": "gripper", "purpose": step.purpose, "close": step.close,
+                              "pressure": step.pressure})
+        return {"skill": self.skill, "expected": self.expected, "robot_time_s": round(float(self.robot_time_s), 4),
+                "expected_state": None if self.expected_state is None else str(self.expected_state),
+                "expected_visible": None if self.expected_visible is None else str(self.expected_visible),
+                "notes": {k: float(v) if math.isfinite(v) else None for k, v in self.notes.items()}, "steps": steps}
 
     @property
     def q_final(self) -> NDArray[np.float64]:

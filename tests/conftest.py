@@ -21,6 +21,7 @@ from cell.runtime.production_log import LOG_PATH_ENV
 from domain.perceived import PerceivedShoe
 from domain.scene import ShoeState, VisibleSide
 from tests import fakes
+from tests.browser import browser  # noqa: F401 (fixture: headless Chromium)
 from tests.devices import DEVICES_COMMAND, REPO, DeviceFactory, DeviceProcess
 from tests.hal.drivers.fake_ur_fixture import fake_ur, fake_ur_factory  # noqa: F401 (fixtures: a fake UR controller)
 

@@ -78,3 +78,12 @@ class DeviceProcess:
 
 DeviceFactory = Callable[..., DeviceProcess]
 """What the ``device_process`` fixtures are: ``(endpoint, *extra, ready_timeout=30.0) -> DeviceProcess``."""
+
+
+def sim_station_config(path: Path, cell_id: str, device_endpoint: str, perception: str | None = None) -> Path:
+    """Write a station file at ``path`` for a controller reaching `cell devices --sim` at ``device_endpoint``."""
+    text = f'[station]\ncell_id = "{cell_id}"\nsimulated = true\n\n[zenoh]\nconnect = ["{device_endpoint}"]\n'
+    if perception is not None:
+        text += f'\n[perception]\nmode = "{perception}"\n'
+    path.write_text(text, encoding="utf-8")
+    return path

@@ -57,9 +57,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from cell.bench import report, suites
-    from cell.bench.causes import cause_markdown, cause_table
     from cell.bench.runner import run_trials
     from cell.bench.store import ResultStore
+    from cell.runtime.causes import cause_markdown, cause_table
 
     shoes = tuple(args.shoes.split(",")) if args.shoes else suites.paper_shoes()
     single = shoes[0] if args.shoes else suites.default_shoe()  # the counts and timing suites' one type
@@ -83,7 +83,7 @@ def _run(args: argparse.Namespace) -> int:
         summary["packing_failure_causes"] = causes
         sections.append(f"## Packing success (simulation, perception {perception}) vs the paper\n\n" + _packing_goal(rows) + "\n\n"
                         + report.packing_markdown(rows) + "\n\n![packing](packing.png)\n\n"
-                        + "### Failed closed-loop pairs by cause (cell/bench/causes.py)\n\n" + cause_markdown(causes))
+                        + "### Failed closed-loop pairs by cause (cell/runtime/causes.py)\n\n" + cause_markdown(causes))
     if args.suite in ("counts", "all"):
         specs = suites.counts_specs(args.seed, shoe=single)
         run_trials(specs, suites.pack_trial, store, args.jobs, "counts", not args.no_progress)

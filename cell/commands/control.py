@@ -39,6 +39,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                                                 "on the controller's machine")
     p.add_argument("--connect", default=DEFAULT_CONTROL_ENDPOINT, type=loopback_endpoint,
                    help=f"the controller's loopback endpoint (default {DEFAULT_CONTROL_ENDPOINT})")
+    p.add_argument("--router", default=None, type=loopback_endpoint, metavar="ENDPOINT",
+                   help="a line's zenoh router (cell router) that the cell joined with cell run --router; "
+                        "replaces --connect")
     p.add_argument("--zenoh-config", type=Path, default=None,
                    help="explicit zenoh config (json5) for a remote or secured station; replaces --connect")
     p.add_argument("--cell-id", default="cell0", help="cell id (default cell0)")
@@ -54,7 +57,12 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         keys = KeySpace(args.cell_id)
-        config = load_config(args.zenoh_config) if args.zenoh_config else loopback_config(connect=[args.connect])
+        if args.zenoh_config:
+            config = load_config(args.zenoh_config)
+        elif args.router:
+            config = loopback_config(connect=[args.router], mode="client")
+        else:
+            config = loopback_config(connect=[args.connect])
     except (ValueError, FileNotFoundError) as exc:
         print(f"cell command: {exc}", file=sys.stderr)
         return 2

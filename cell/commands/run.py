@@ -33,14 +33,17 @@ from typing import TYPE_CHECKING, Any
 
 from cell.runtime.pairs import PAIR_TIMEOUT_S, STAGES, PairHooks, pack_pair, pick_combo, simulated_shoe
 from cell.runtime.production_log import ProductionLogError
+from cell.tools.observing import open_observers, print_written
 from domain.catalogue import ShoeModel, default_shoe, load_shoe
 from domain.scene import COMBINATIONS
 from hal.interfaces import DeviceError
+from hal.transport.keys import KeySpace
 from trees.loader import TreeFileError, TreeSpec, load_tree
 
 if TYPE_CHECKING:
     from cell.config import StationConfig
     from cell.runtime.contracts import Station
+    from cell.runtime.observers import Observers
     from cell.station import DirectStation, ZenohStation
 
 __all__ = ["PAIR_TIMEOUT_S", "STAGES", "PairHooks", "add_parser", "pack_pair", "pick_combo", "run"]
@@ -84,13 +87,24 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     p.add_argument("--time-scale", type=float, default=math.inf,
                    help="embedded station: sim seconds per real second (default inf; 1 = real time)")
     p.add_argument("--config", default=None, help="station.toml of a remote or real station (docs/station.md)")
-    p.add_argument("--record", default=None, metavar="DIR",
-                   help="write camera frames with keypoints, tree snapshots and section pictures to DIR")
+    p.add_argument("--record", default=None, metavar="DIR|FILE.mcap",
+                   help="FILE.mcap: record camera images, keypoints, arm joint states and transforms, tree status, "
+                        "PackML and skill steps as MCAP for Foxglove and `cell replay` (docs/recording.md); "
+                        "DIR: write camera frames with keypoints, tree snapshots and section pictures to DIR")
+    p.add_argument("--foxglove", default=None, metavar="HOST:PORT",
+                   help="serve the same topics live to Foxglove (WebSocket) on this loopback address, e.g. "
+                        "127.0.0.1:8765 (port 0: a free one); other hosts are refused")
     p.add_argument("--control", default=None, metavar="ENDPOINT|station",
                    help="serve cell/command and cell/state (PackML) on this loopback endpoint, e.g. "
                         "tcp/127.0.0.1:7448, or 'station': on the --config station's own zenoh session "
                         "(a secured station: through its router, under its access control); then wait for "
                         "an operator's reset and start (cell command ...)")
+    p.add_argument("--router", default=None, metavar="ENDPOINT",
+                   help="a machine on a line: serve PackML control and the HMI's telemetry through the line's zenoh "
+                        "router at this loopback endpoint (cell router), instead of listening with --control")
+    p.add_argument("--cell-id", default=None, metavar="ID",
+                   help="the cell's id on the line (keys shoepack/ID/cell/...; default cell0, or the --config "
+                        "station's)")
     p.add_argument("--wait-s", type=float, default=None,
                    help="with --control: give up after this many seconds without a command in a wait state")
     p.add_argument("--exit-on-stop", action="store_true",
@@ -136,30 +150,24 @@ def run(args: argparse.Namespace) -> int:
         from cell.faults import parse_faults
 
         faults = parse_faults(args.fault)
-        if args.control == CONTROL_ON_STATION:
-            if args.config is None:
-                raise ValueError("--control station serves on the session of a --config station; give --config")
-        elif args.control is not None:
-            from hal.transport.config import check_loopback_endpoint
-
-            check_loopback_endpoint(args.control)
-        if args.record is not None:
-            from cell.tools.record import Recorder
-
-            recorder = Recorder(args.record)
+        _check_control(args)
+        recorder = open_observers(args.record, args.foxglove, controlled=_controlled(args),
+                                  out=sys.stderr if args.json else sys.stdout)
         model = None
         if args.config is None:  # the shoe and the tree are known before any device is started
             model = load_shoe(args.shoe or default_shoe())
             spec = load_tree(args.tree or model.name, overrides=overrides)
         station = _open_station(args, model)
     except (FileNotFoundError, TreeFileError, ValueError, ConnectionError, OSError) as exc:
+        if recorder is not None:
+            recorder.close()
         return _fail(str(exc))
     try:
         shoe = _station_shoe(station, args.shoe)
         if spec is None:
             spec = load_tree(args.tree or shoe, overrides=overrides)
     except (FileNotFoundError, TreeFileError, ValueError) as exc:
-        station.close()
+        _close(station, recorder)
         return _fail(str(exc))
     if recorder is not None:
         _attach_recorder(station, recorder)
@@ -174,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             injector = FaultInjector(faults, seed=seed).attach(station)
         except ValueError as exc:
-            station.close()
+            _close(station, recorder)
             return _fail(str(exc))
     print(f"cell run: {station.description}", file=out, flush=True)
     if station.perception_mode == "oracle":
@@ -189,18 +197,18 @@ def run(args: argparse.Namespace) -> int:
         print(f"cell run: {exc}; stopping", file=sys.stderr)
         return 1
     finally:
-        station.close()
+        _close(station, recorder)
     _print_totals(summaries, out)
     if recorder is not None:
-        print(f"cell run: recorded {len(summaries)} pair(s) in {recorder.root}/pair-NNN/ (perceive-NN.png frames "
-              "with the keypoints, tree-NN.txt, summary.json)", file=out, flush=True)
+        print_written(recorder, len(summaries), out)
     if end_reason is not None:
         print(f"cell run: ended early: {end_reason}", file=sys.stderr)
-    complete = len(summaries) == args.pairs if args.control is None else len(summaries) >= 1
+    complete = len(summaries) == args.pairs if not _controlled(args) else len(summaries) >= 1
     return 0 if summaries and complete and all(s["success"] for s in summaries) else 1
 
 
-def _run_pairs(args: argparse.Namespace, station: DirectStation | ZenohStation, spec: TreeSpec, recorder: Any, out: Any,
+def _run_pairs(args: argparse.Namespace, station: DirectStation | ZenohStation, spec: TreeSpec,
+               recorder: Observers | None, out: Any,
                pair_timeout_s: float, faults: Any = None) -> tuple[list[dict[str, Any]], str | None]:
     """The pairs under the PackML runtime, with the control server and the production log if asked."""
     from cell.runtime.control import CellControlServer
@@ -208,35 +216,47 @@ def _run_pairs(args: argparse.Namespace, station: DirectStation | ZenohStation, 
     from cell.runtime.packml import CellStateMachine
     from cell.runtime.production_log import ProductionLog, default_log_path
     from cell.station import ZenohStation
+    from cell.tools.progress import PairProgress
+    from cell.tools.telemetry import CellTelemetry
     from hal.transport.config import loopback_config, open_session
-    from hal.transport.keys import KeySpace
+
+    progress = PairProgress.for_terminal(args.pairs, out, args.json)
 
     def emit(summary: dict[str, Any]) -> None:
         if args.json:
             print(json.dumps(summary), flush=True)
+        progress.pair_ended(summary)
 
     machine = CellStateMachine()
     log = None if args.no_log else ProductionLog(args.log if args.log is not None else default_log_path())
     if log is not None:
         print(f"cell run: production log {log.path} (cell log; --no-log to record nothing)", file=out, flush=True)
     session = server = None
+    telemetry: CellTelemetry | None = None
     try:
-        if args.control is not None:
+        if _controlled(args):
             remote = _station_config(station)
-            keys = remote.keys if remote is not None else KeySpace()
+            keys = remote.keys if remote is not None else KeySpace(args.cell_id or KeySpace().cell_id)
             host = station.session if args.control == CONTROL_ON_STATION and isinstance(station, ZenohStation) else None
             if host is None:
-                session = host = open_session(loopback_config(listen=[args.control]))
+                config = loopback_config(connect=[args.router], mode="client") if args.router is not None \
+                    else loopback_config(listen=[args.control])
+                session = host = open_session(config)
             server = CellControlServer(host, machine, keys, on_order=lambda tree: runtime.select_tree(tree))
+            telemetry = CellTelemetry(host, keys, log)
+            assert recorder is not None  # a controlled run always observes its pairs (run())
+            recorder.members.append(telemetry)
         overrides = {"use_contact": False} if args.no_contact else None
-        runtime = CellRuntime(station, spec, machine, log=log, auto=args.control is None, recorder=recorder,
+        runtime = CellRuntime(station, spec, machine, log=log, auto=not _controlled(args), recorder=recorder,
                               quiet=False, out=out, pair_timeout_s=pair_timeout_s, on_summary=emit,
                               wait_timeout_s=args.wait_s, faults=faults, exit_on_stop=args.exit_on_stop,
                               tree_loader=lambda name: load_tree(name, overrides=overrides),
-                              orders=1 if args.control is None else None)
+                              orders=None if _controlled(args) else 1)
         if server is not None:
             server.start()
-            print(f"cell run: PackML control on {args.control} ({keys.prefix}/cell/command, cell/order); "
+            where = f"the line's router {args.router}" if args.router is not None else args.control
+            print(f"cell run: PackML control on {where} ({keys.prefix}/cell/command, cell/order; the HMI's "
+                  "cell/tree, cell/perception, cell/pair, cell/figures); "
                   "waiting for `cell command reset` and `cell command start`", file=out, flush=True)
         with _stop_on_signals(runtime):
             summaries = runtime.run(args.pairs, args.combo, args.seed)
@@ -244,6 +264,10 @@ def _run_pairs(args: argparse.Namespace, station: DirectStation | ZenohStation, 
     finally:
         if server is not None:
             server.close()
+        if telemetry is not None:  # before its session closes
+            assert recorder is not None
+            recorder.members.remove(telemetry)
+            telemetry.close()
         if session is not None:
             session.close()  # type: ignore[no-untyped-call]
         if log is not None:
@@ -302,7 +326,8 @@ def _open_station(args: argparse.Namespace, model: ShoeModel | None) -> DirectSt
         return DirectStation.create(shoe, box, seed=args.seed, noise_m=args.noise_m, time_scale=args.time_scale,
                                     perception=args.perception or DEFAULT_PERCEPTION, weights=weights)
     return ZenohStation.embedded(shoe, box, seed=args.seed, perception=args.perception or DEFAULT_PERCEPTION,
-                                 time_scale=args.time_scale, noise_m=args.noise_m, weights=weights)
+                                 time_scale=args.time_scale, noise_m=args.noise_m, weights=weights,
+                                 cell_id=args.cell_id or KeySpace().cell_id)
 
 
 def _station_config(station: Station) -> StationConfig | None:
@@ -326,26 +351,48 @@ def _station_shoe(station: Station, wanted: str | None) -> str:
     return str(shoe)
 
 
-def _attach_recorder(station: DirectStation | ZenohStation, recorder: Any) -> None:
-    from behaviours.perceive import CameraPerception, FrameReader
-    from cell.tools.record import FrameTee, RecordingPerception
-
-    camera: FrameReader | None = station.camera
-    if isinstance(station.perception, CameraPerception):
-        tee = FrameTee(station.perception.camera)
-        station.perception.camera = tee
-        camera = tee
-    if camera is None:
-        raise ValueError("--record draws on the camera's frames, and this station has no camera")
-    remote = _station_config(station)
-    pose = remote.camera_pose if remote is not None else _default_pose()
-    station.perception = RecordingPerception(station.perception, camera, recorder, pose)
+def _controlled(args: argparse.Namespace) -> bool:
+    """Whether an operator controls the run (PackML commands over zenoh) rather than the run itself."""
+    return args.control is not None or args.router is not None
 
 
-def _default_pose() -> Any:
+def _check_control(args: argparse.Namespace) -> None:
+    """--control, --router and --cell-id as given make sense together; ValueError names what does not."""
+    from hal.transport.config import check_loopback_endpoint
+
+    if args.control is not None and args.router is not None:
+        raise ValueError("--control listens for operators, --router joins a line's router: give one")
+    if args.control == CONTROL_ON_STATION:
+        if args.config is None:
+            raise ValueError("--control station serves on the session of a --config station; give --config")
+    elif args.control is not None:
+        check_loopback_endpoint(args.control)
+    if args.router is not None:
+        check_loopback_endpoint(args.router)
+    if args.cell_id is not None:
+        if args.config is not None:
+            raise ValueError("--cell-id names the embedded station's cell; a --config station's is its "
+                             "[station] cell_id")
+        KeySpace(args.cell_id)  # one key chunk, or ValueError with why not
+
+
+def _close(station: Station, recorder: Observers | None) -> None:
+    """The station's devices and sessions, then the recorders (which flush their files)."""
+    station.close()
+    if recorder is not None:
+        recorder.close()
+
+
+def _attach_recorder(station: DirectStation | ZenohStation, recorder: Observers) -> None:
+    """The observers see every perception with its frame, and the Foxglove ones follow the arm."""
+    from cell.tools.observing import attach_observers
     from domain.scene import default_camera_pose
 
-    return default_camera_pose()
+    remote = _station_config(station)
+    pose = remote.camera_pose if remote is not None else default_camera_pose()
+    weights = remote.weights if remote is not None else None
+    attach_observers(station, recorder, pose, {"station": station.description, "perception": station.perception_mode,
+                                               "weights": None if weights is None else str(weights)})
 
 
 def _print_totals(summaries: list[dict[str, Any]], out: Any) -> None:

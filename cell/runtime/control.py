@@ -19,10 +19,12 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Self
 
 import zenoh
 
+from cell.runtime.guidance import UNIT_MODE, operator_guidance
 from cell.runtime.packml import TRANSITIONS, CellStateMachine, Command, Fault, Result, State, Transition
 from hal.messages import MessageError, dumps, ok_reply, parse_payload
 from hal.transport.keys import KeySpace
@@ -69,11 +71,21 @@ def _text_field(payload: bytes, schema: str, name: str, what: str) -> str:
 
 def state_message(state: State, step: str | None, fault: Fault | None, cell_id: str,
                   seq: int = 0) -> dict[str, Any]:
-    """The ``shoepack.cell_state/1`` object (``stamp``: wall-clock seconds of publication)."""
-    return {"schema": STATE_SCHEMA, "cell_id": cell_id, "state": str(state), "step": step,
+    """The ``shoepack.cell_state/1`` object (``stamp``: wall-clock seconds of publication; ``guidance``:
+    what the operator must do next, in words)."""
+    return {"schema": STATE_SCHEMA, "cell_id": cell_id, "state": str(state), "mode": UNIT_MODE, "step": step,
+            "guidance": operator_guidance(state, fault),
             "last_fault": None if fault is None else fault.to_json(),
             "allowed_commands": [str(c) for c in Command if state in TRANSITIONS[c]],
             "may_tick_tree": state is State.EXECUTE, "seq": seq, "stamp": time.time()}
+
+
+@dataclass(frozen=True)
+class _Request:
+    """A query for the worker, with the key of the queryable that took it."""
+
+    key: str
+    query: zenoh.Query
 
 
 class CellControlServer:
@@ -96,7 +108,7 @@ class CellControlServer:
         self.period_s = float(period_s)
         self._on_command = on_command
         self._on_order = on_order
-        self._queue: queue.SimpleQueue[zenoh.Query | Transition | None] = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[_Request | Transition | None] = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._loop, name=f"cell-control-{keys.cell_id}", daemon=True)
         self._declared: list[Any] = []
         self._publisher: zenoh.Publisher | None = None
@@ -112,10 +124,8 @@ class CellControlServer:
             raise RuntimeError("cell control server was closed; make a new one")
         self._started = True
         self._publisher = self.session.declare_publisher(self.keys.cell_state, encoding=JSON)
-        self._declared.append(self.session.declare_queryable(self.keys.cell_command, self._queue.put))
-        self._declared.append(self.session.declare_queryable(self.keys.cell_state, self._queue.put))
-        if self._on_order is not None:
-            self._declared.append(self.session.declare_queryable(self.keys.cell_order, self._queue.put))
+        for key in (self.keys.cell_command, self.keys.cell_state) + ((self.keys.cell_order,) if self._on_order else ()):
+            self._declared.append(self.session.declare_queryable(key, self._enqueue(key)))
         self.machine.add_observer(self._queue.put)
         self._thread.start()
         self._queue.put(None)  # first publication, from the worker
@@ -140,6 +150,14 @@ class CellControlServer:
     def __enter__(self) -> Self:
         return self.start()
 
+    def _enqueue(self, key: str) -> Callable[[zenoh.Query], None]:
+        """A queryable's callback: the query, tagged with the key it was declared on, goes to the worker.
+
+        The tag, not the query's key, says what was asked: a line view's ``shoepack/*/cell/state`` is a
+        wildcard that reaches this cell's state queryable and must not be read as a command.
+        """
+        return lambda query: self._queue.put(_Request(key, query))
+
     def __exit__(self, *exc: object) -> None:
         self.close()
 
@@ -154,8 +172,8 @@ class CellControlServer:
             except queue.Empty:
                 item = None
             try:
-                if isinstance(item, zenoh.Query):
-                    self._answer(item)
+                if isinstance(item, _Request):
+                    self._answer(item.key, item.query)
                 current = self.machine.snapshot()
                 now = time.monotonic()
                 # every transition is published (even A -> B -> A between two polls), so is a step change
@@ -164,8 +182,9 @@ class CellControlServer:
                     last_sent, last_time = current, now
             except Exception:
                 log.exception("cell control: handling %r failed", item)
-                if isinstance(item, zenoh.Query):
-                    send_reply(item, refusal("internal controller error; see the controller's log"))
+                if isinstance(item, _Request):
+                    send_reply(item.query, refusal("internal controller error; see the controller's log"),
+                               key=item.key)
 
     def _publish(self, transition: Transition | None) -> None:
         if self._publisher is None or self._closed:
@@ -180,10 +199,13 @@ class CellControlServer:
             msg["cause"] = transition.cause
         self._publisher.put(dumps(msg), encoding=JSON)
 
-    def _answer(self, query: zenoh.Query) -> None:
-        key = str(query.key_expr)
+    def _answer(self, key: str, query: zenoh.Query) -> None:
         if key == self.keys.cell_state:
-            send_reply(query, dumps(state_message(*self.machine.snapshot(), self.keys.cell_id, self._seq)))
+            send_reply(query, dumps(state_message(*self.machine.snapshot(), self.keys.cell_id, self._seq)), key=key)
+            return
+        if str(query.key_expr) != key:  # a wildcard: "start" to shoepack/*/cell/command would start a whole line
+            send_reply(query, refusal(f"{query.key_expr}: a command or order must name one cell ({key}), not a "
+                                      "wildcard", state=str(self.machine.state)), key=key)
             return
         if key == self.keys.cell_order and self._on_order is not None:
             try:

@@ -35,11 +35,11 @@ import py_trees
 
 from behaviours.world_model import StepRecord
 from cell.runtime.contracts import Station
+from cell.runtime.observers import PairObserver
 from cell.runtime.packml import WAIT_STATES, CellStateMachine, Command, Severity, State, Transition
 from cell.runtime.pairs import (
     PAIR_TIMEOUT_S,
     PairHooks,
-    PairRecorder,
     pack_pair,
     pick_combo,
     simulated_box,
@@ -73,14 +73,6 @@ STOP_DETAIL_WAIT_S = 1.0
 """How long the runtime waits for the arm's answer to the motion a stop cut short (to name the cause)."""
 
 
-class RuntimeRecorder(PairRecorder, Protocol):
-    """A pair recorder that the runtime also tells when a pair starts and how it ended (cell.tools.record.Recorder)."""
-
-    def start_pair(self, index: int) -> object: ...
-
-    def summary(self, summary: dict[str, Any]) -> object: ...
-
-
 class PairFaults(Protocol):
     """Fault injection as the runtime tells it of each pair (cell.faults.FaultInjector)."""
 
@@ -107,7 +99,7 @@ class CellRuntime:
     """Runs ``pairs`` pairs on ``station`` with tree ``spec`` under ``machine`` (see module docstring)."""
 
     def __init__(self, station: Station, spec: TreeSpec, machine: CellStateMachine | None = None, *,
-                 log: ProductionLog | None = None, auto: bool = True, recorder: RuntimeRecorder | None = None,
+                 log: ProductionLog | None = None, auto: bool = True, recorder: PairObserver | None = None,
                  quiet: bool = False, out: IO[str] | None = None, pair_timeout_s: float = PAIR_TIMEOUT_S,
                  on_summary: Callable[[dict[str, Any]], None] | None = None,
                  wait_timeout_s: float | None = None, faults: PairFaults | None = None, exit_on_stop: bool = False,
@@ -158,6 +150,8 @@ class CellRuntime:
             if transition.state is State.STOPPING and transition.cause == Command.STOP.value:
                 self._stopped_by_operator = True
             changed.set()
+            if self.recorder is not None:
+                self.recorder.packml(transition)
 
         self.machine.add_observer(on_change)
         try:
@@ -354,9 +348,8 @@ class CellRuntime:
             self._note_resume(cycle)
         if self.faults is not None:
             self.faults.begin_pair(cycle.index, resume)
-        hooks = PairHooks(gate=self._gate, tick=self._tick,
-                          step=(lambda record: self._log_step(cycle, record)) if cycle.cycle_id is not None
-                          else None)
+        hooks = PairHooks(gate=self._gate, tick=self._tick, step=lambda record: self._step_ended(cycle, record),
+                          planned=self.recorder.plan if self.recorder is not None else None)
         label = f"pair {cycle.index + 1}" + (" (resumed)" if resume else "")
         try:
             if resume:
@@ -412,6 +405,8 @@ class CellRuntime:
     def _tick(self, root: py_trees.behaviour.Behaviour) -> None:
         tip = root.tip()
         self.machine.set_step(None if tip is None else tip.name)
+        if self.recorder is not None:
+            self.recorder.tick(root)
 
     # ------------------------------------------------------------------------------ faults
 
@@ -516,8 +511,11 @@ class CellRuntime:
     def _box_name(self) -> str:
         return simulated_box(self.station) or "unknown"
 
-    def _log_step(self, cycle: _Cycle, record: StepRecord) -> None:
-        assert self.log is not None and cycle.cycle_id is not None
+    def _step_ended(self, cycle: _Cycle, record: StepRecord) -> None:
+        if self.recorder is not None:
+            self.recorder.step(record)
+        if self.log is None or cycle.cycle_id is None:
+            return
         self.log.record_step(cycle.cycle_id, skill=record.skill, result=record.result, message=record.message,
                              duration_s=record.robot_time_s)
 

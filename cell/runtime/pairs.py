@@ -53,12 +53,14 @@ class PairHooks:
 
     ``gate()``: None while the tree may be ticked, else the reason to interrupt the pair now (the
     running skill is cancelled, the arm stopped). ``tick(root)``: after every tick. ``step(record)``:
-    once per skill that ended, in order.
+    once per skill that ended, in order. ``planned(plan)``: each plan a skill is about to execute.
     """
 
     gate: Callable[[], str | None] | None = None
     tick: Callable[[py_trees.behaviour.Behaviour], None] | None = None
     step: Callable[[StepRecord], None] | None = None
+    planned: Callable[[MotionPlan], object] | None = None
+    """Called with each checked plan just before the skill starts executing it."""
 
 
 class PairRecorder(Protocol):
@@ -118,7 +120,7 @@ def pack_pair(station: Station, spec: TreeSpec, combo: str, seed: int, quiet: bo
         combo = pick_combo(station, combo, seed)
         control.reset(combo, seed)
     py_trees.blackboard.Blackboard.clear()
-    work = _PairWork(station.skills, station.perception)
+    work = _PairWork(station.skills, station.perception, hooks.planned)
     progress: PackProgress = install_services(params=spec.params, perception_source=work.perception,
                                               skills=work.skills, health=station.health)
     root = build_tree(spec)
@@ -222,8 +224,9 @@ class _PairWork:
     perception under way ends, at most TICK_WAIT_S or PERCEIVE_WAIT_S; IDLE_TICK_S when neither runs.
     """
 
-    def __init__(self, skills: SkillRunner, perception: PerceptionSource) -> None:
-        self.skills = _StartedSkills(skills)
+    def __init__(self, skills: SkillRunner, perception: PerceptionSource,
+                 planned: Callable[[MotionPlan], object] | None = None) -> None:
+        self.skills = _StartedSkills(skills, planned)
         self.perception = _TimedPerception(perception)
 
     def wait(self) -> None:
@@ -237,14 +240,17 @@ class _PairWork:
 class _StartedSkills:
     """The station's skill backend, remembering the execution it started last (while it runs)."""
 
-    def __init__(self, skills: SkillRunner) -> None:
+    def __init__(self, skills: SkillRunner, planned: Callable[[MotionPlan], object] | None = None) -> None:
         self._skills = skills
+        self._planned = planned
         self._last: RunningSkill | None = None
 
     def plan(self, step: decisions.Step, perception: Perception, params: PackParams) -> MotionPlan:
         return self._skills.plan(step, perception, params)
 
     def start(self, plan: MotionPlan) -> RunningSkill:
+        if self._planned is not None:
+            self._planned(plan)
         execution = self._skills.start(plan)
         self._last = execution
         return execution

@@ -4,15 +4,19 @@ Per pair a folder ``DIR/pair-NNN/`` with
 - ``perceive-NN.png``: the camera frame of each perception with the keypoints drawn (filled disc =
   visible, ring = hidden; toe red, heel blue, topline yellow, outside magenta, inside cyan; box
   keypoints P_A, P_B, P_C green) and the perceived state written next to each shoe;
-- ``tree-NN.txt``: the tree with every node's status after each skill ended (py_trees ascii);
+- ``tree-NN.txt`` and ``tree-NN.svg``: the tree with every node's status after each skill ended
+  (py_trees ascii; the outline picture of trees.render, coloured by status);
 - ``section-NN-<event>.png``: the section physics of a topple, contact or drop, when the simulator
   runs in this process and kept a trace of the episode (``CellWorld.last_result.trace``);
-- ``summary.json``: the pair's JSON summary.
+- ``summary.json``: the pair's JSON summary;
+- ``replay.html`` and ``replay.gif``: the pair played step by step (cell.tools.pair_replay), written
+  when the summary arrives.
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -22,8 +26,11 @@ import py_trees
 from numpy.typing import NDArray
 
 from behaviours.perceive import FrameReader, PerceptionSource
+from cell.runtime.observers import PairObserver
+from cell.tools.pair_replay import PairRecording, TreeSnapshot, write_replay
 from domain.perceived import Perception
 from hal.messages import CameraIntrinsics, RgbdFrame
+from trees.render import svg_tree
 
 if TYPE_CHECKING:
     from hal.sim.world import CellWorld
@@ -63,35 +70,39 @@ def draw_perception(frame: RgbdFrame, perception: Perception, world_T_camera: ND
     return image
 
 
-class Recorder:
-    """Writes one pair's pictures and tree snapshots under ``root/pair-NNN/`` (created on demand)."""
+class Recorder(PairObserver):
+    """Writes one pair's pictures and tree snapshots under ``root/pair-NNN/`` (created on demand), and
+    its replay once the pair's summary arrives."""
 
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
         self.pair_dir = self.root
-        self._frames = 0
-        self._trees = 0
+        self.recording = PairRecording(self.root)
+        self.replays: list[Path] = []
 
     def start_pair(self, index: int) -> Path:
         self.pair_dir = self.root / f"pair-{index:03d}"
         self.pair_dir.mkdir(parents=True, exist_ok=True)
-        self._frames = self._trees = 0
+        self.recording = PairRecording(self.pair_dir)
         return self.pair_dir
 
     def frame(self, frame: RgbdFrame, perception: Perception, world_T_camera: NDArray[np.float64]) -> Path:
-        self._frames += 1
-        path = self.pair_dir / f"perceive-{self._frames:02d}.png"
+        path = self.pair_dir / f"perceive-{len(self.recording.frames) + 1:02d}.png"
         image = draw_perception(frame, perception, world_T_camera)
         if not cv2.imwrite(str(path), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):
             raise OSError(f"could not write {path}")
+        self.recording.frames.append(path)
         return path
 
     def tree(self, root: py_trees.behaviour.Behaviour, label: str) -> Path:
-        self._trees += 1
-        path = self.pair_dir / f"tree-{self._trees:02d}.txt"
-        path.write_text(f"after step {self._trees}: {label}\n\n"
+        number = len(self.recording.snapshots) + 1
+        path = self.pair_dir / f"tree-{number:02d}.txt"
+        path.write_text(f"after step {number}: {label}\n\n"
                         + py_trees.display.ascii_tree(root, show_status=True), encoding="utf-8")
+        svg = path.with_suffix(".svg")
+        svg.write_text(svg_tree(root, show_status=True), encoding="utf-8")
+        self.recording.snapshots.append(TreeSnapshot(label, svg, len(self.recording.frames)))
         return path
 
     def section(self, world: CellWorld, label: str) -> Path | None:
@@ -101,24 +112,39 @@ class Recorder:
             return None
         from hal.sim.pictures import save_strip
 
-        path = self.pair_dir / f"section-{self._trees:02d}-{label}.png"
-        return save_strip(world.shoe_model, result, path, title=label)
+        snapshots = self.recording.snapshots
+        path = save_strip(world.shoe_model, result, self.pair_dir / f"section-{len(snapshots):02d}-{label}.png",
+                          title=label)
+        if snapshots:
+            snapshots[-1] = replace(snapshots[-1], section=path)
+        return path
 
     def summary(self, summary: dict[str, Any]) -> Path:
+        """Write ``summary.json``, then the pair's replay (``replay.html``, ``replay.gif``)."""
         path = self.pair_dir / "summary.json"
         path.write_text(json.dumps(summary, indent=1), encoding="utf-8")
+        html, _ = write_replay(self.recording, summary, marker_colours=(*KEYPOINT_COLOURS, BOX_COLOUR))
+        self.replays.append(html)
         return path
+
+    def written(self, pairs: int) -> str:
+        files = (f"recorded {pairs} pair(s) in {self.root}/pair-NNN/ (perceive-NN.png frames with the keypoints, "
+                 "tree-NN.txt and .svg, summary.json)")
+        if not self.replays:
+            return files
+        where = self.replays[0] if len(self.replays) == 1 else f"{self.root}/pair-NNN/replay.html"
+        return f"{files}; replay: open {where} in a browser (replay.gif beside it)"
 
 
 class RecordingPerception:
-    """A perception source that also saves each perception drawn on a camera frame.
+    """A perception source that also hands each perception, with its camera frame, to an observer.
 
     With KeypointNet the frame is the one perception used (``camera`` is the tee that
     :class:`behaviours.perceive.CameraPerception` reads through); with the oracle one extra frame is
     captured for the picture.
     """
 
-    def __init__(self, source: PerceptionSource, camera: FrameReader, recorder: Recorder,
+    def __init__(self, source: PerceptionSource, camera: FrameReader, recorder: PairObserver,
                  world_T_camera: NDArray[np.float64],
                  capture_timeout_s: float = 5.0) -> None:
         self.source = source

@@ -13,6 +13,7 @@ import os
 import re
 import socket
 from collections.abc import Sequence
+from typing import Literal
 
 import zenoh
 
@@ -52,13 +53,21 @@ def check_loopback_endpoint(endpoint: str) -> int:
     return port
 
 
+ZenohMode = Literal["peer", "client", "router"]
+
+
 def loopback_config(listen: Sequence[str] = (), connect: Sequence[str] = (), *,
-                    lease_ms: int = DEFAULT_LEASE_MS) -> zenoh.Config:
-    """A peer config that listens and connects only on the given 127.0.0.1 endpoints, scouting off.
+                    lease_ms: int = DEFAULT_LEASE_MS, mode: ZenohMode = "peer") -> zenoh.Config:
+    """A config that listens and connects only on the given 127.0.0.1 endpoints, scouting off.
 
     With neither ``listen`` nor ``connect`` the session reaches nothing outside its own process
-    (in-process publishers, queryables and subscribers still meet).
+    (in-process publishers, queryables and subscribers still meet). ``mode`` is a peer by default;
+    a line of cells is a ``router`` (``cell router``) with every cell and HMI a ``client`` of it:
+    zenoh routes between the clients of a router, while peers connected only to a router, with
+    gossip off, do not reach each other through it.
     """
+    if mode not in ("peer", "client", "router"):
+        raise ValueError(f"mode: expected peer, client or router, got {mode!r}")
     if isinstance(listen, str) or isinstance(connect, str):
         raise TypeError("listen and connect take a sequence of endpoints, not a single string")
     for endpoint in (*listen, *connect):
@@ -66,7 +75,7 @@ def loopback_config(listen: Sequence[str] = (), connect: Sequence[str] = (), *,
     if not isinstance(lease_ms, int) or lease_ms < 100:
         raise ValueError(f"lease_ms: expected an integer >= 100, got {lease_ms!r}")
     config = zenoh.Config()
-    config.insert_json5("mode", '"peer"')
+    config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", "false")
     config.insert_json5("scouting/gossip/enabled", "false")
     config.insert_json5("scouting/delay", str(OPEN_DELAY_MS))

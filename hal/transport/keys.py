@@ -12,6 +12,15 @@ DEVICES: tuple[str, ...] = (ARM, GRIPPER, CAMERA)
 
 _NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
 
+EVERY_CELL = "shoepack/*"
+"""The prefix of every cell on a session (a line of cells behind a router): ``shoepack/*/cell/state``."""
+
+
+def cell_id_of(key: str) -> str | None:
+    """The cell id in a key under ``shoepack/<cell_id>/...`` (None for any other key)."""
+    parts = key.split("/")
+    return parts[1] if len(parts) > 2 and parts[0] == "shoepack" and _NAME.match(parts[1]) else None
+
 
 @dataclass(frozen=True)
 class KeySpace:
@@ -81,6 +90,27 @@ class KeySpace:
     def cell_order(self) -> str:
         """Queryable: the next order's packing tree (``shoepack.cell_order/1``), taken in Idle only."""
         return f"{self.prefix}/cell/order"
+
+    @property
+    def cell_tree(self) -> str:
+        """Published (and queryable, the latest): the packing tree's live status, ``shoepack.tree_status/1``."""
+        return f"{self.prefix}/cell/tree"
+
+    @property
+    def cell_perception(self) -> str:
+        """Published (and queryable, the latest): the last perception drawn on its camera frame, JPEG bytes
+        with the ``shoepack.perception_overlay/1`` header as the attachment."""
+        return f"{self.prefix}/cell/perception"
+
+    @property
+    def cell_pair(self) -> str:
+        """Published (and queryable, the latest): the current pair's steps, ``shoepack.pair_progress/1``."""
+        return f"{self.prefix}/cell/pair"
+
+    @property
+    def cell_figures(self) -> str:
+        """Published (and queryable, the latest): production figures of this run, ``shoepack.cell_figures/1``."""
+        return f"{self.prefix}/cell/figures"
 
     def alive(self, device: str) -> str:
         """Liveliness token of a device (``arm``, ``gripper``, ``camera``, or another single chunk)."""

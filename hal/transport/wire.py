@@ -53,10 +53,14 @@ def refusal(error: str, **fields: Any) -> bytes:
 
 
 def send_reply(query: zenoh.Query, payload: bytes, *, encoding: zenoh.Encoding = JSON,
-               attachment: bytes | None = None) -> None:
-    """Reply and drop the query (finalising it at the querier); a querier that left is only logged."""
+               attachment: bytes | None = None, key: str | None = None) -> None:
+    """Reply and drop the query (finalising it at the querier); a querier that left is only logged.
+
+    ``key``: the key the reply names, for a queryable that a wildcard query reached (``shoepack/*/cell/state``
+    from a line view: the reply says which cell answered); default the query's own key.
+    """
     try:
-        query.reply(query.key_expr, payload, encoding=encoding, attachment=attachment)
+        query.reply(query.key_expr if key is None else key, payload, encoding=encoding, attachment=attachment)
     except zenoh.ZError as exc:
         log.debug("reply on %s not delivered: %s", query.key_expr, exc)
     finally:

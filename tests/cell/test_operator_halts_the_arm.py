@@ -16,14 +16,12 @@ the quiet window: from the first halted sample on, no sample may move until the 
 
 from __future__ import annotations
 
-import json
 import signal
 import subprocess
 import sys
-import threading
 import time
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -34,6 +32,8 @@ from cell.runtime.control import CellControlError, read_state, send_command
 from cell.runtime.production_log import ProductionLog
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
+from tests.arm_motion import STILL, ArmRecorder, ArmSample, stop_controller
+from tests.devices import sim_station_config
 
 if TYPE_CHECKING:
     from tests.devices import DeviceFactory, DeviceProcess
@@ -47,48 +47,6 @@ QUIET_S = 1.0
 """How long after the rest state the arm must stay exactly where it halted."""
 WAIT_S = 60.0
 """Hang guard for the cell to reach a state or the arm to start a motion (a pair takes ~8 s here)."""
-STILL = 1e-6
-
-
-@dataclass
-class ArmSample:
-    received: float  # time.monotonic() in this process
-    q: tuple[float, ...]
-    speed: float
-    mode: str
-
-
-@dataclass
-class ArmRecorder:
-    """Every arm/state sample, with when it arrived; the zenoh callback only appends."""
-
-    samples: list[ArmSample] = field(default_factory=list)
-    lock: threading.Lock = field(default_factory=threading.Lock)
-
-    def __call__(self, sample: zenoh.Sample) -> None:
-        s = json.loads(sample.payload.to_bytes())
-        entry = ArmSample(time.monotonic(), tuple(s["q"]), max(abs(v) for v in s["qd"]), s["mode"])
-        with self.lock:
-            self.samples.append(entry)
-
-    def since(self, t: float) -> list[ArmSample]:
-        with self.lock:
-            return [s for s in self.samples if s.received >= t]
-
-    def motions_started(self, since: float) -> int:
-        """How many times the arm went from still to moving after ``since``."""
-        count, moving = 0, False
-        for s in self.since(since):
-            now = s.mode == "moving" and s.speed > STILL
-            count += now and not moving
-            moving = now
-        return count
-
-    def wait_until(self, predicate: Callable[[], bool], what: str, timeout: float = WAIT_S) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            assert time.monotonic() < deadline, f"{what}: not within {timeout} s"
-            time.sleep(0.002)
 
 
 @dataclass
@@ -139,9 +97,7 @@ class Cell:
 def cell(tmp_path: Path, device_process: DeviceFactory, repo_root: Path) -> Iterator[Cell]:
     device_endpoint, control_endpoint = free_loopback_endpoint(), free_loopback_endpoint()
     devices = device_process(device_endpoint, "--cell-id", KEYS.cell_id, "--time-scale", "2", "--seed", "1")
-    config = tmp_path / "station.toml"
-    config.write_text(f'[station]\ncell_id = "{KEYS.cell_id}"\nsimulated = true\n\n[zenoh]\n'
-                      f'connect = ["{device_endpoint}"]\n\n[perception]\nmode = "oracle"\n', encoding="utf-8")
+    config = sim_station_config(tmp_path / "station.toml", KEYS.cell_id, device_endpoint, perception="oracle")
     log_path = tmp_path / "production.sqlite3"
     controller = subprocess.Popen(
         [sys.executable, "-m", "cell", "run", "--config", str(config), "--control", control_endpoint,
@@ -155,22 +111,8 @@ def cell(tmp_path: Path, device_process: DeviceFactory, repo_root: Path) -> Iter
     finally:
         subscriber.undeclare()
         session.close()
-        _end(controller)
+        stop_controller(controller)
         assert devices.stop() == 0
-
-
-def _end(process: subprocess.Popen[str]) -> int:
-    """SIGTERM (the controller stops the cell and exits), SIGKILL if it does not within the guard."""
-    if process.poll() is None:
-        process.send_signal(signal.SIGTERM)
-        try:
-            process.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(timeout=10)
-    assert process.stdout is not None
-    process.stdout.close()
-    return int(process.returncode)
 
 
 def assert_halted_and_still(cell: Cell, sent: float, rest_state: str) -> ArmSample:
@@ -215,7 +157,7 @@ def test_an_operator_command_halts_the_arm_at_once_and_nothing_moves_until_the_n
         cell.arm.wait_until(lambda: cell.arm.motions_started(resumed) >= 1, "a motion after " + then)
     cell.command("abort")
     cell.wait_state("Aborted")
-    assert _end(cell.controller) == 1  # SIGTERM in Aborted: the run ends, not every pair packed
+    assert stop_controller(cell.controller) == 1  # SIGTERM in Aborted: the run ends, not every pair packed
     skill, message, robot_time_s = _interrupted_step(cell.log_path)
     assert "canceled during step" in message and robot_time_s > 0, (skill, message, robot_time_s)
 

@@ -6,7 +6,7 @@ from typing import Any
 
 import pytest
 
-from cell.bench.causes import CAUSES, cause_markdown, cause_table, failure_cause
+from cell.runtime.causes import CAUSES, cause_markdown, cause_table, failure_cause
 
 
 def _failed(failure: str, **extra: Any) -> dict[str, Any]:

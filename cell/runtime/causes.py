@@ -1,10 +1,11 @@
-"""Why a pair failed, as one cause per failed pair: the table progress on packing is measured with.
+"""Why a pair failed, as one cause per failed pair: the bench's table of progress, the HMI's failures by cause.
 
 A pair's summary (cell/runtime/pairs.py) says how it ended in words: the tree's give-up reason, the
 perception problems it met, the simulator's checks. :func:`failure_cause` reads them in a fixed order,
 most specific first, and names one cause from :data:`CAUSES`; anything it does not recognise is
 ``other``, with the text kept as the example, so a new way of failing shows up instead of hiding.
-It reads only the summary: no ground truth beyond the simulator's end-of-pair checks.
+It reads only the summary's ``success`` and ``failure`` (what the production log keeps of a cycle too):
+no ground truth beyond the simulator's end-of-pair checks.
 """
 
 from __future__ import annotations
