@@ -163,6 +163,11 @@ class JointState:
     fy, fz, tx, ty, tz in the base frame, UR's ``actual_TCP_force``), and ``safety_bits``, the robot's
     safety status bits (UR's ``safety_status_bits``). Both are optional in the schema: the simulated arm
     measures neither and leaves them out.
+
+    ``contact_force_n``, in the state that ends a motion (the ``arm/execute`` reply) only: the largest
+    force the flange felt during that motion beyond what it felt when the motion began (N; 0.0: it
+    touched nothing). Skills check with it that the finger touched the shoe where planned. None
+    where the arm does not measure it (the simulated arm while it carries a shoe).
     """
 
     q: tuple[float, ...]
@@ -171,6 +176,7 @@ class JointState:
     stamp: float = 0.0
     wrench: tuple[float, ...] | None = None
     safety_bits: int | None = None
+    contact_force_n: float | None = None
 
     SCHEMA = "shoepack.arm_state/1"
 
@@ -184,6 +190,11 @@ class JointState:
         if self.safety_bits is not None and (isinstance(self.safety_bits, bool) or not isinstance(self.safety_bits, int)
                                              or self.safety_bits < 0):
             raise MessageError(f"safety_bits: expected a non-negative integer, got {self.safety_bits!r}")
+        if self.contact_force_n is not None:
+            force = _finite_number("contact_force_n", self.contact_force_n)
+            if force < 0:
+                raise MessageError(f"contact_force_n: expected a force magnitude >= 0 N, got {force}")
+            object.__setattr__(self, "contact_force_n", force)
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"schema": self.SCHEMA, "q": list(self.q), "qd": list(self.qd), "mode": str(self.mode),
@@ -192,6 +203,8 @@ class JointState:
             out["wrench"] = list(self.wrench)
         if self.safety_bits is not None:
             out["safety_bits"] = self.safety_bits
+        if self.contact_force_n is not None:
+            out["contact_force_n"] = self.contact_force_n
         return out
 
     @classmethod
@@ -201,7 +214,8 @@ class JointState:
         except ValueError as exc:
             raise MessageError(f"mode: unknown arm mode {obj.get('mode')!r}") from exc
         return cls(q=obj.get("q"), qd=obj.get("qd", (0.0,) * N_JOINTS), mode=mode,  # type: ignore[arg-type]
-                   stamp=obj.get("stamp", 0.0), wrench=obj.get("wrench"), safety_bits=obj.get("safety_bits"))
+                   stamp=obj.get("stamp", 0.0), wrench=obj.get("wrench"), safety_bits=obj.get("safety_bits"),
+                   contact_force_n=obj.get("contact_force_n"))
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,11 @@
 thread so a py_trees ``update()`` can poll without blocking and ``terminate()`` can cancel. Before
 each motion the arm must be where the motion starts (someone else may have moved it since the
 plan was made); a gripper action with ``expect_holding`` checks the gripper's report (a grasp that
-caught nothing ends the plan as a postcondition failure instead of carrying air to the box).
+caught nothing ends the plan as a postcondition failure instead of carrying air to the box). A
+motion that ``touches`` something (a push across the shoe, a topple's rotation) must be felt: where
+the arm reports the force its flange felt (``contact_force_n``) and it stayed below
+CONTACT_FORCE_MIN_N, the plan still runs to its end (the retreat leaves the arm clear) and reports
+``no_contact`` with what was expected, instead of success.
 """
 
 from __future__ import annotations
@@ -26,6 +30,10 @@ EXECUTE_MARGIN_S = 10.0
 GRIPPER_TIMEOUT_S = 10.0
 CANCEL_WAIT_S = 2.0
 """How long ``PlanExecution.cancel`` waits for the plan's thread to end (a gripper settling, a stop's reply)."""
+CONTACT_FORCE_MIN_N = 1.5
+"""The least force a motion that must touch the shoe has to be felt with. Measured in the section
+simulator: the finger's own inertia reads 0.5-0.7 N along a push through air, the lightest push or
+topple that moved a shoe 2.7 N (docs/skills.md, "Contact sensing")."""
 CANCEL_RESTOP_S = 0.02
 """While waiting, the stop is sent again this often: a motion the worker sent just after the first stop
 (it had checked the cancel flag a moment before) is stopped too, never left to run to its end."""
@@ -36,6 +44,7 @@ def execute_plan(
 ) -> SkillResult:
     """Run ``plan`` step by step; returns success or the first failure (nothing raises for device trouble)."""
     elapsed = 0.0
+    untouched: str | None = None  # the first motion that should have touched something and did not
 
     def result(status: SkillStatus, message: str) -> SkillResult:
         return SkillResult(status, f"{plan.skill}: {message}" if message else plan.skill, elapsed)
@@ -77,6 +86,10 @@ def execute_plan(
                     SkillStatus.EXECUTION_FAILURE,
                     f"step {i} ({step.purpose}): the arm stopped {miss:.3f} rad short of the end",
                 )
+            felt = final.contact_force_n
+            if step.touches and felt is not None and felt < CONTACT_FORCE_MIN_N and untouched is None:
+                untouched = (f"step {i} ({step.purpose}) touched nothing: the flange felt at most {felt:.1f} N, "
+                             f"expected at least {CONTACT_FORCE_MIN_N:g} N from {step.touches}")
         elif isinstance(step, GripperAction):
             try:
                 gs = gripper.command(GripperCommand(step.close, step.pressure), timeout=GRIPPER_TIMEOUT_S)
@@ -90,6 +103,8 @@ def execute_plan(
                 )
         else:  # pragma: no cover - the plan type admits nothing else
             return result(SkillStatus.EXECUTION_FAILURE, f"step {i}: unknown step {step!r:.60}")
+    if untouched is not None:
+        return result(SkillStatus.NO_CONTACT, untouched)
     return result(SkillStatus.SUCCESS, "")
 
 

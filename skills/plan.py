@@ -35,13 +35,16 @@ class ArmMotion:
     """One timed arm motion; ``contact`` marks motions meant to touch something (shoe, box edge).
 
     ``holding_depth`` is how far below the TCP a held shoe reaches (0 when nothing is held); the
-    checks keep that point above the table and out of the box walls too.
+    checks keep that point above the table and out of the box walls too. ``touches`` names what the
+    motion must be felt pushing (a push across the shoe, a topple's rotation): the executor checks the
+    flange felt a force during it, and a plan that touched nothing reports so instead of success.
     """
 
     segment: Segment
     purpose: str
     contact: bool = False
     holding_depth: float = 0.0
+    touches: str = ""
 
     @cached_property
     def trajectory(self) -> JointTrajectory:
@@ -95,7 +98,7 @@ class MotionPlan:
         steps: list[dict[str, Any]] = []
         for step in self.steps:
             if isinstance(step, ArmMotion):
-                steps.append({"kind": "arm", "purpose": step.purpose, "contact": step.contact,
+                steps.append({"kind": "arm", "purpose": step.purpose, "contact": step.contact, "touches": step.touches,
                               "duration_s": round(float(step.duration), 4),
                               "q_start": [round(float(v), 6) for v in step.segment.q[0]],
                               "q_end": [round(float(v), 6) for v in step.segment.q[-1]]})
@@ -157,8 +160,8 @@ class PlanBuilder:
     def tcp(self) -> NDArray[np.float64]:
         return self.ik.tcp_pose(self.q)
 
-    def _push(self, segment: Segment, purpose: str, contact: bool, holding_depth: float) -> None:
-        self.steps.append(ArmMotion(segment, purpose, contact, holding_depth))
+    def _push(self, segment: Segment, purpose: str, contact: bool, holding_depth: float, touches: str = "") -> None:
+        self.steps.append(ArmMotion(segment, purpose, contact, holding_depth, touches))
         self.q = segment.q[-1]
 
     def solve(self, pose: NDArray[np.float64], what: str) -> NDArray[np.float64]:
@@ -187,9 +190,10 @@ class PlanBuilder:
         contact: bool = False,
         holding_depth: float = 0.0,
         tcp_speed: float | None = None,
+        touches: str = "",
     ) -> None:
-        """Straight-line TCP move."""
-        self._cartesian(linear_segment, pose, purpose, contact, holding_depth, tcp_speed)
+        """Straight-line TCP move (``touches``: what it must be felt pushing, see ArmMotion)."""
+        self._cartesian(linear_segment, pose, purpose, contact or bool(touches), holding_depth, tcp_speed, touches)
 
     def path(
         self,
@@ -199,19 +203,20 @@ class PlanBuilder:
         contact: bool = False,
         holding_depth: float = 0.0,
         tcp_speed: float | None = None,
+        touches: str = "",
     ) -> None:
         """TCP path through dense ``poses`` (the first is where the TCP is now)."""
-        self._cartesian(pose_path_segment, poses, purpose, contact, holding_depth, tcp_speed)
+        self._cartesian(pose_path_segment, poses, purpose, contact or bool(touches), holding_depth, tcp_speed, touches)
 
     def _cartesian(self, make: Callable[..., Segment], target: Any, purpose: str, contact: bool, holding_depth: float,
-                   tcp_speed: float | None) -> None:
+                   tcp_speed: float | None, touches: str = "") -> None:
         """Plan a Cartesian segment with ``make`` (line or path) from here; a failure names the step."""
         kwargs = {} if tcp_speed is None else {"tcp_speed": tcp_speed}
         try:
             seg = make(self.ctx.robot, self.q, target, ik=self.ik, speed_scale=self.speed_scale, **kwargs)
         except (PathError, UnreachableError, TrajectoryError) as exc:
             raise planning(f"{self.skill}: {purpose}: {exc}") from exc
-        self._push(seg, purpose, contact, holding_depth)
+        self._push(seg, purpose, contact, holding_depth, touches)
 
     def gripper(self, close: bool, purpose: str, expect_holding: bool | None = None) -> None:
         self.steps.append(GripperAction(close, purpose, expect_holding=expect_holding))

@@ -50,6 +50,6 @@ def plan_push(
     builder.gripper(True, "close the fingers into a compact tip")
     builder.joint_to(above, "approach beside the shoe")
     builder.line_to(start, "descend beside the shoe")
-    builder.line_to(end, "push across the shoe", contact=True, tcp_speed=CONTACT_TCP_SPEED)
+    builder.line_to(end, "push across the shoe", touches="the shoe's side", tcp_speed=CONTACT_TCP_SPEED)
     builder.line_to(up, "retreat upwards")
     return builder.build(f"side state with the {want} face up", ShoeState.SIDE, want)

@@ -16,6 +16,8 @@ class SkillStatus(StrEnum):
     PLANNING_FAILURE = "planning_failure"
     EXECUTION_FAILURE = "execution_failure"
     POSTCONDITION_FAILURE = "postcondition_failure"
+    NO_CONTACT = "no_contact"
+    """The plan ran to its end, but a motion meant to push the shoe felt no force: it touched nothing."""
     CANCELED = "canceled"
 
 

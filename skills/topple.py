@@ -82,7 +82,7 @@ def _execute_arc(
     builder.gripper(True, "close the fingers into a compact tip")
     builder.joint_to(pre, "approach the contact point")
     builder.line_to(start, "move onto the contact point", contact=True)
-    builder.path(poses, "rotate the gripper about its base", contact=True, tcp_speed=CONTACT_TCP_SPEED)
+    builder.path(poses, "rotate the gripper about its base", touches="the shoe", tcp_speed=CONTACT_TCP_SPEED)
     end = poses[-1].copy()
     end[2, 3] += params.retreat_height
     builder.line_to(end, "retreat upwards")

@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         token = read_token(token_file) if token_file is not None else None
         KeySpace(cell_id)
         server = HmiServer(config, host, port, default_cell=cell_id, token=token)
-    except (ValueError, FileNotFoundError, ConnectionError) as exc:
+    except (ValueError, OSError) as exc:  # FileNotFoundError, ConnectionError, a port taken
         print(f"cell hmi: {exc}", file=sys.stderr)
         return 2
     print(f"cell hmi: serving {server.url}/ (cell {cell_id}; line view {server.url}/line; API {server.url}/api/docs)"

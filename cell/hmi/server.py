@@ -9,6 +9,7 @@ operator token, which every command must then carry.
 from __future__ import annotations
 
 import ipaddress
+import socket
 import threading
 import time
 from pathlib import Path
@@ -56,6 +57,21 @@ def read_token(path: str | Path) -> str:
     return token
 
 
+def _bound_socket(host: str, port: int) -> socket.socket:
+    """A listening TCP socket on ``host:port``; OSError says why not (the port is taken, no such address)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, port))
+        sock.listen(128)
+    except OSError as exc:
+        sock.close()
+        raise OSError(f"the HMI cannot listen on {host}:{port}: {exc.strerror or exc}") from exc
+    sock.set_inheritable(True)
+    return sock
+
+
 class HmiServer:
     """The HMI on ``host:port`` over a zenoh session opened from ``zenoh_config`` (see module docstring)."""
 
@@ -66,7 +82,12 @@ class HmiServer:
                              "(--token-file, or [hmi] token_file in the station file); no command is accepted "
                              "without it")
         self.host, self.port = host, port
-        self.session = open_session(zenoh_config)
+        self._socket = _bound_socket(host, port)  # a taken port is refused here, before anything says "serving"
+        try:
+            self.session = open_session(zenoh_config)
+        except BaseException:
+            self._socket.close()
+            raise
         self.feed = CellFeed(self.session).start()
         self.app = create_app(self.feed, default_cell=default_cell, token=token, rate=rate)
         self.server = uvicorn.Server(uvicorn.Config(self.app, host=host, port=port, log_level="warning",
@@ -81,13 +102,14 @@ class HmiServer:
     def run(self) -> None:
         """Serve in the foreground until SIGINT or SIGTERM (uvicorn's handlers), then release everything."""
         try:
-            self.server.run()
+            self.server.run(sockets=[self._socket])
         finally:
             self._release()
 
     def start(self) -> Self:
         """Serve on a thread; returns once the server accepts connections (RuntimeError if it cannot)."""
-        self._thread = threading.Thread(target=self.server.run, name="hmi-uvicorn", daemon=True)
+        self._thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self._socket]},
+                                        name="hmi-uvicorn", daemon=True)
         self._thread.start()
         deadline = time.monotonic() + START_TIMEOUT_S
         while not self.server.started:
@@ -110,6 +132,7 @@ class HmiServer:
         self.stop()
 
     def _release(self) -> None:
+        self._socket.close()
         self.feed.close()
         try:
             self.session.close()  # type: ignore[no-untyped-call]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -193,7 +193,8 @@ class URArm(WatchdogArm):
             raise CommandRefusedError(f"motion {outcome.replace('_', ' ')} after {ran:.3f} s of "
                                       f"{trajectory.duration:.3f} s ({detail}); arm holds "
                                       f"q={[round(v, 4) for v in final.q]}")
-        return self.read_state()
+        felt = info.get("peak_force_n") if isinstance(info, dict) else None
+        return replace(self.read_state(), contact_force_n=float(felt) if isinstance(felt, (int, float)) else None)
 
     def _checked_samples(self, trajectory: JointTrajectory, q_now: np.ndarray) -> tuple[np.ndarray, float]:
         """The servo samples of a trajectory that passed every check, or CommandRefusedError naming the first failure."""

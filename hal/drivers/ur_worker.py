@@ -243,8 +243,13 @@ class _Link:
 
     def _execute(self, motion: Motion, state: SynchronizedArray[float], heartbeat: Synchronized[float],
                  stop: Event) -> tuple[str, Any]:
-        """Stream ``motion`` with servoJ; the outcome and for how long it ran."""
+        """Stream ``motion`` with servoJ; the outcome, for how long it ran and the contact force it felt.
+
+        ``peak_force_n``: the largest change of the TCP force (``actual_TCP_force``, its force part) from
+        what the flange felt when the motion began, over every cycle of the motion: what a push felt.
+        """
         o, c = self.options, self.control
+        force = _PeakForce(state)
         if not c.isProgramRunning():
             return "fault", "the control script is not running on the robot (stopped by a protective stop, " \
                             "the watchdog or the pendant); reset the arm"
@@ -262,6 +267,7 @@ class _Link:
                 outcome, detail = self._refused(state, heartbeat, stop, period)
                 break
             self._kick_if_alive(heartbeat)
+            force.sample()
             delay = start + (k + 1) * period - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
@@ -286,10 +292,12 @@ class _Link:
                     outcome, detail = self._refused(state, heartbeat, stop, period)
                     break
                 self._kick_if_alive(heartbeat)
+                force.sample()
                 time.sleep(period)
         if outcome not in ("protective_stop", "emergency_stop", "lost"):
             c.servoStop(o.stop_deceleration)
-        return outcome, {"detail": detail, "ran_s": time.monotonic() - start, "samples": k}
+        return outcome, {"detail": detail, "ran_s": time.monotonic() - start, "samples": k,
+                         "peak_force_n": force.peak}
 
     def _refused(self, state: SynchronizedArray[float], heartbeat: Synchronized[float], stop: Event,
                  period: float) -> tuple[str, str]:
@@ -334,3 +342,21 @@ class _Link:
             self.control.stopScript()
         except RuntimeError:
             pass
+
+
+class _PeakForce:
+    """The largest change of the TCP force (N) from the motion's first sample, read from the state row."""
+
+    def __init__(self, state: SynchronizedArray[float]) -> None:
+        self._state = state
+        self._start = self._force()
+        self.peak = 0.0
+
+    def _force(self) -> np.ndarray:
+        with self._state.get_lock():
+            return np.array(self._state[TCP_FORCE][:3], dtype=float)
+
+    def sample(self) -> None:
+        change = float(np.linalg.norm(self._force() - self._start))
+        if np.isfinite(change):
+            self.peak = max(self.peak, change)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -229,14 +229,15 @@ class SimArm(_SimConnection, SupervisedArm, WatchdogArm):
             record = self._run(trajectory, None if timeout is None else time.monotonic() + timeout)
         finally:
             self._halted.set()
+        force: float | None = None
         try:
             if len(record.t) >= 2:
-                self.hooks.on_arm_motion(record.t, record.q)
+                force = self.hooks.on_arm_motion(record.t, record.q)
         finally:
             with self._lock:
                 self._busy = False
             self.last_motion = record
-        final = self.read_state()
+        final = replace(self.read_state(), contact_force_n=force)
         if record.outcome == "timeout":
             raise DeviceError(f"execute did not finish within {timeout} s (real time); the arm was stopped "
                               f"after {record.t[-1]:.3f} s of {trajectory.duration:.3f} s")

@@ -14,11 +14,13 @@ from numpy.typing import NDArray
 
 
 class WorldHooks(Protocol):
-    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> None:
+    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> float | None:
         """The arm executed joint samples ``q`` (N x 6) at times ``t`` (N, s from motion start).
 
         Called once per motion, when it ended: completed, or cut short by a stop (then only the
-        executed part). Samples are dense enough (<= 10 ms apart) to drive contact physics.
+        executed part). Samples are dense enough (<= 10 ms apart) to drive contact physics. Returns
+        the largest force the flange felt during the motion (N; 0.0: it touched nothing), or None
+        where the world does not measure it: what the arm's state reports as ``contact_force_n``.
         """
 
     def on_gripper(self, closed: bool, q: NDArray[np.float64]) -> bool:
@@ -35,8 +37,8 @@ class EmptyWorld:
         self._color = np.full((height, width, 3), (120, 110, 100), dtype=np.uint8)
         self._depth = np.full((height, width), table_depth_mm, dtype=np.uint16)
 
-    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> None:
-        return None
+    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> float | None:
+        return 0.0  # nothing to touch
 
     def on_gripper(self, closed: bool, q: NDArray[np.float64]) -> bool:
         return False

@@ -262,6 +262,9 @@ class SectionResult:
     first_pose: SectionPose | None = None
     trace: tuple[TraceFrame, ...] = field(default=(), repr=False)
     box: BoxSection | None = None
+    finger_force_n: float = 0.0
+    """The largest pull of the finger's spring along the path (N): the force at the flange, what a
+    wrench sensor reads when the finger pushes or rolls the shoe (0 without a finger)."""
 
     @property
     def label(self) -> str:
@@ -361,9 +364,11 @@ class _FingerSpring:
     stiffness: float
     force: float
 
-    def limit(self, target: pymunk.Body, finger: pymunk.Body) -> None:
+    def limit(self, target: pymunk.Body, finger: pymunk.Body) -> float:
+        """Cap the spring's pull at the buckling force; returns the pull now (N): what the flange feels."""
         stretch = (target.position - finger.position).length
         self.spring.stiffness = self.stiffness if stretch * self.stiffness <= self.force else self.force / stretch
+        return min(stretch * self.stiffness, self.force)
 
 
 _CP_STEP: Callable[[Any, float], None] = _chipmunk.cpSpaceStep
@@ -419,6 +424,7 @@ def run_episode(shoe: ShoeModel, start: SectionPose, params: SectionParams, *,
     step, t = 0, 0.0
     end = path_time + max_time
     settled = False
+    peak_force = 0.0
     while t < end:
         if target is not None:
             if step < n_path:
@@ -428,7 +434,8 @@ def run_episode(shoe: ShoeModel, start: SectionPose, params: SectionParams, *,
                     target.angular_velocity = v[2]
                     last_velocity = v
                 if step % _EVERY == 0:
-                    spring.limit(target, finger_body)  # type: ignore[union-attr, arg-type]
+                    pull = spring.limit(target, finger_body)  # type: ignore[union-attr, arg-type]
+                    peak_force = max(peak_force, pull)
             elif step == n_path:  # path done: the gripper leaves the section
                 target.velocity = (0.0, 0.0)
                 target.angular_velocity = 0.0
@@ -461,7 +468,7 @@ def run_episode(shoe: ShoeModel, start: SectionPose, params: SectionParams, *,
     return SectionResult(state=state, plus_y_up=plus_y_up, visible_side=visible_side_for(plus_y_up, handedness),
                          placement=_placement(shoe, pose, box), pose=pose, settled=settled, time=t,
                          first_pose=_pose(first_body) if first_body is not None else None,
-                         trace=tuple(frames), box=box)
+                         trace=tuple(frames), box=box, finger_force_n=peak_force)
 
 
 def _frame(t: float, body: pymunk.Body, first: pymunk.Body | None, finger: pymunk.Body | None) -> TraceFrame:

@@ -31,9 +31,9 @@ class LockedHooks:
         self.world = world
         self._lock = threading.RLock()
 
-    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> None:
+    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> float | None:
         with self._lock:
-            self.world.on_arm_motion(t, q)
+            return self.world.on_arm_motion(t, q)
 
     def on_gripper(self, closed: bool, q: NDArray[np.float64]) -> bool:
         with self._lock:

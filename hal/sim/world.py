@@ -187,11 +187,16 @@ class CellWorld:
 
     # ------------------------------------------------------------------------------ hooks
 
-    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> None:
+    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> float | None:
+        """Move the shoes the motion touched (section physics); the largest pull of the finger on them (N).
+
+        None while a shoe is carried: its contacts (the box rim of a contact drop) are not simulated as
+        forces. 0.0 when the finger's capsule passed near no shoe.
+        """
         t = np.asarray(t, dtype=float)
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if len(t) == 0:
-            return
+            return 0.0
         self._q = q[-1].copy()
         self.stamp += float(t[-1] - t[0])
         if self._held is not None:  # a carried shoe follows the TCP: only the pose it ends (or slips) at counts
@@ -200,14 +205,15 @@ class CellWorld:
                 self._carry(self.robot.tcp_pose(q[len(q) // 2], self._data))
                 self.events.append({"event": "slip", "shoe": self._shoes[self._held].name})
                 self._release()
-                return
+                return None
             self._carry(self.robot.tcp_pose(q[-1], self._data))
-            return
+            return None
         poses = self._tcp_poses(q)
+        force = 0.0
         for i, shoe in enumerate(self._shoes):
-            if shoe.held:
-                continue
-            self._sweep(i, t, poses)
+            if not shoe.held:
+                force = max(force, self._sweep(i, t, poses))
+        return force
 
     def _tcp_poses(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """TCP poses (N x 4 x 4) along a motion: the same numbers as ``robot.tcp_pose`` per sample,
@@ -401,8 +407,9 @@ class CellWorld:
 
     # ------------------------------------------------------------------------------ sweeping pushes
 
-    def _sweep(self, index: int, t: NDArray[np.float64], poses: NDArray[np.float64]) -> None:
-        """If the finger capsule passes through shoe ``index``, run the section physics on the path."""
+    def _sweep(self, index: int, t: NDArray[np.float64], poses: NDArray[np.float64]) -> float:
+        """If the finger capsule passes through shoe ``index``, run the section physics on the path;
+        the finger's largest pull on the shoe (N), 0.0 when it passed by."""
         shoe = self._shoes[index]
         frame = self._section_frame(shoe)
         origin, x, u = frame
@@ -422,7 +429,7 @@ class CellWorld:
                 hit = True
                 break
         if not hit:
-            return
+            return 0.0
         path = section_finger_path(t, poses, u, self.table_z)
         params = sec.sample_params(self.shoe_model, self._rng, self.box_model)
         if "topple_overshoot" in self._faults:
@@ -440,7 +447,9 @@ class CellWorld:
         self.last_result = result
         self._apply(shoe, frame, result.pose, centre)
         shoe.in_box = self._inside_box(shoe)
-        self.events.append({"event": "contact", "shoe": shoe.name, "state": result.label})
+        self.events.append({"event": "contact", "shoe": shoe.name, "state": result.label,
+                            "force_n": round(result.finger_force_n, 2)})
+        return result.finger_force_n
 
     # ------------------------------------------------------------------------------ ground truth
 

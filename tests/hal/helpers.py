@@ -22,8 +22,9 @@ class RecordingWorld(EmptyWorld):
         self.motions: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
         self.gripper_calls: list[tuple[bool, NDArray[np.float64]]] = []
 
-    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> None:
+    def on_arm_motion(self, t: NDArray[np.float64], q: NDArray[np.float64]) -> float | None:
         self.motions.append((t.copy(), q.copy()))
+        return None  # measures no force
 
     def on_gripper(self, closed: bool, q: NDArray[np.float64]) -> bool:
         self.gripper_calls.append((closed, q.copy()))

@@ -22,7 +22,7 @@ from cell.hmi.feed import CellFeed
 from cell.hmi.server import HmiServer, is_loopback, parse_listen, read_token
 from cell.runtime.control import CellControlServer, read_state, send_command
 from cell.runtime.packml import CellStateMachine, State
-from hal.transport.config import loopback_config, open_session
+from hal.transport.config import free_loopback_port, loopback_config, open_session
 from hal.transport.keys import KeySpace
 from tests.waiting import wait_until
 
@@ -163,3 +163,17 @@ def test_listening_off_loopback_needs_a_token(tmp_path: Path) -> None:
     assert read_token(good) == TOKEN
     with pytest.raises(ValueError, match="does not exist"):
         read_token(tmp_path / "missing.token")
+
+
+def test_a_taken_port_is_refused_before_anything_says_serving(capsys: pytest.CaptureFixture[str]) -> None:
+    from cell.cli import main
+
+    with HmiServer(loopback_config(), "127.0.0.1", free_loopback_port()) as first:
+        with pytest.raises(OSError, match=f"cannot listen on 127.0.0.1:{first.port}"):
+            HmiServer(loopback_config(), "127.0.0.1", first.port)
+        assert main(["hmi", "--listen", f"127.0.0.1:{first.port}", "--connect", "tcp/127.0.0.1:1"]) == 2
+        assert f"cannot listen on 127.0.0.1:{first.port}" in capsys.readouterr().err
+        with TestClient(first.app) as client:  # the first one still serves
+            assert client.get("/api/info").status_code == 200
+    assert main(["hmi", "--listen", "0.0.0.0:8080"]) == 2
+    assert "not loopback: give an operator token" in capsys.readouterr().err

@@ -134,6 +134,29 @@ def test_a_trajectory_is_streamed_with_servoj_and_ends_where_it_was_planned(
     assert status["commands"].get("servoStop", 0) >= 1
 
 
+def test_a_motion_reports_the_force_its_flange_felt_beyond_what_it_felt_at_the_start(
+        arm_on: Callable[..., tuple[URArm, FakeUR]]) -> None:
+    """What a push felt: the largest change of actual_TCP_force during the motion (a constant offset is not)."""
+    arm, fake = arm_on()
+    fake.set_wrench((0.0, 0.0, -9.0, 0.0, 0.0, 0.0))  # a tool's weight: there before the motion, not a contact
+    wait_until(lambda: arm.read_state().wrench is not None and arm.read_state().wrench[2] == -9.0,  # type: ignore[index]
+               "the robot's TCP force reaching the driver")
+    stop = threading.Event()
+    _feed_heartbeats(arm, stop)
+    try:
+        assert arm.execute(_move(arm, 0.2)).contact_force_n == pytest.approx(0.0, abs=1e-6)
+        q0 = np.array(arm.read_state().q)
+        result: list[float | None] = []
+        thread = threading.Thread(target=lambda: result.append(arm.execute(_move(arm, 0.5)).contact_force_n))
+        thread.start()
+        _wait_moving(fake, q0)
+        fake.set_wrench((3.0, 4.0, -9.0, 0.0, 0.0, 0.0))  # the finger meets the shoe: 5 N more
+        thread.join(timeout=30)
+    finally:
+        stop.set()
+    assert not thread.is_alive() and result[0] == pytest.approx(5.0, abs=1e-6)
+
+
 @pytest.mark.parametrize(("config", "make", "reason"), [
     ({"speed_fraction": 0.3}, lambda arm: _move(arm, 0.6, speed_scale=1.0), "over the station's limit"),
     ({"workspace_min": (-0.9, -0.3, -0.02)}, lambda arm: _move(arm, 0.3), "outside the station's workspace"),
