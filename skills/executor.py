@@ -30,10 +30,10 @@ EXECUTE_MARGIN_S = 10.0
 GRIPPER_TIMEOUT_S = 10.0
 CANCEL_WAIT_S = 2.0
 """How long ``PlanExecution.cancel`` waits for the plan's thread to end (a gripper settling, a stop's reply)."""
-CONTACT_FORCE_MIN_N = 1.5
+CONTACT_FORCE_MIN_N = 1.0
 """The least force a motion that must touch the shoe has to be felt with. Measured in the section
-simulator: the finger's own inertia reads 0.5-0.7 N along a push through air, the lightest push or
-topple that moved a shoe 2.7 N (docs/skills.md, "Contact sensing")."""
+simulator (docs/skills.md, "Contact sensing"): a finger that meets nothing reads 0.0-0.8 N (its own
+inertia), a push or topple that moved a shoe 1.2 N (a light topple) to 7 N."""
 CANCEL_RESTOP_S = 0.02
 """While waiting, the stop is sent again this often: a motion the worker sent just after the first stop
 (it had checked the cancel flag a moment before) is stopped too, never left to run to its end."""
