@@ -54,7 +54,8 @@ class CellView:
         """One row of the line view: state, what to do next, how long since the cell was heard, figures."""
         state = self.state or {}
         figures = (self.figures or {}).get("figures") or {}
-        return {"cell_id": self.cell_id, "state": state.get("state"), "mode": state.get("mode"),
+        logged = None if self.figures is None else bool(self.figures.get("logged"))
+        return {"logged": logged, "cell_id": self.cell_id, "state": state.get("state"), "mode": state.get("mode"),
                 "step": state.get("step"), "guidance": state.get("guidance"),
                 "last_fault": state.get("last_fault"), "heard_s_ago": round(now - self.heard, 1),
                 "pairs_packed": figures.get("pairs_packed"), "cycles": figures.get("cycles"),

@@ -190,7 +190,8 @@ const HMI = (() => {
         const link = el("a", c.cell_id);
         link.href = `/cell/${encodeURIComponent(c.cell_id)}`;
         const state = el("span", c.state ?? "?", `state state-${c.state}`);
-        const tr = row([link, state, c.step ?? "–", c.pairs_packed ?? "–", percent(c.success_rate),
+        const packed = c.logged === false ? "log off" : `${c.pairs_packed ?? "–"}${c.cycles ? ` of ${c.cycles}` : ""}`;
+        const tr = row([link, state, c.step ?? "–", packed, percent(c.success_rate),
           fmt(c.pairs_per_hour, 0), `${fmt(c.heard_s_ago, 0)} s ago`, c.guidance ?? ""]);
         tr.dataset.cell = c.cell_id;
         return tr;
