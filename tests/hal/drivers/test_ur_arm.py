@@ -136,25 +136,54 @@ def test_a_trajectory_is_streamed_with_servoj_and_ends_where_it_was_planned(
 
 def test_a_motion_reports_the_force_its_flange_felt_beyond_what_it_felt_at_the_start(
         arm_on: Callable[..., tuple[URArm, FakeUR]]) -> None:
-    """What a push felt: the largest change of actual_TCP_force during the motion (a constant offset is not)."""
+    """What a push felt: the largest change of actual_TCP_force during the motion (a constant offset is not).
+
+    The contact is set while a slow motion runs; a machine so loaded that the motion's last cycle came
+    before the contact reached the driver tries again (at most 3 times), so no timing is assumed.
+    """
     arm, fake = arm_on()
-    fake.set_wrench((0.0, 0.0, -9.0, 0.0, 0.0, 0.0))  # a tool's weight: there before the motion, not a contact
-    wait_until(lambda: arm.read_state().wrench is not None and arm.read_state().wrench[2] == -9.0,  # type: ignore[index]
-               "the robot's TCP force reaching the driver")
+    offset = (0.0, 0.0, -9.0, 0.0, 0.0, 0.0)  # a tool's weight: there before the motion, not a contact
+    fake.set_wrench(offset)
+    wait_until(lambda: _force_seen(arm, offset), "the robot's TCP force reaching the driver")
     stop = threading.Event()
     _feed_heartbeats(arm, stop)
     try:
         assert arm.execute(_move(arm, 0.2)).contact_force_n == pytest.approx(0.0, abs=1e-6)
-        q0 = np.array(arm.read_state().q)
-        result: list[float | None] = []
-        thread = threading.Thread(target=lambda: result.append(arm.execute(_move(arm, 0.5)).contact_force_n))
-        thread.start()
-        _wait_moving(fake, q0)
-        fake.set_wrench((3.0, 4.0, -9.0, 0.0, 0.0, 0.0))  # the finger meets the shoe: 5 N more
-        thread.join(timeout=30)
+        contact = (3.0, 4.0, -9.0, 0.0, 0.0, 0.0)  # the finger meets the shoe: 5 N more
+        tries: list[float | None] = []
+        for attempt in range(3):
+            felt = _contact_during_a_motion(arm, fake, 0.4 if attempt % 2 == 0 else -0.4, offset, contact)
+            tries.append(felt)
+            if felt:  # 0.0 or None: the motion's last cycle came before the contact (a loaded machine)
+                assert felt == pytest.approx(5.0, abs=1e-6)
+                return
+        pytest.fail(f"no motion reported the contact set while it ran (3 tries: {tries})")
     finally:
         stop.set()
-    assert not thread.is_alive() and result[0] == pytest.approx(5.0, abs=1e-6)
+
+
+def _contact_during_a_motion(arm: URArm, fake: FakeUR, delta: float, offset: tuple[float, ...],
+                             contact: tuple[float, ...]) -> float | None:
+    """The motion's contact_force_n when ``contact`` reached the driver while it moved; None if it ended first."""
+    fake.set_wrench(offset)
+    wait_until(lambda: _force_seen(arm, offset), "the offset back at the driver")
+    q0 = np.array(arm.read_state().q)
+    result: list[float | None] = []
+    thread = threading.Thread(target=lambda: result.append(
+        arm.execute(_move(arm, delta, speed_scale=0.15)).contact_force_n))
+    thread.start()
+    _wait_moving(fake, q0)
+    fake.set_wrench(contact)
+    wait_until(lambda: _force_seen(arm, contact) or not thread.is_alive(), "the contact reaching the driver")
+    felt_while_moving = thread.is_alive()
+    thread.join(timeout=60)
+    assert not thread.is_alive(), "the motion did not end"
+    return result[0] if felt_while_moving else None
+
+
+def _force_seen(arm: URArm, wrench: tuple[float, ...]) -> bool:
+    seen = arm.read_state().wrench
+    return seen is not None and np.allclose(seen, wrench)
 
 
 @pytest.mark.parametrize(("config", "make", "reason"), [
