@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import zenoh
 
+from tests.waiting import wait_until
+
 STILL = 1e-6
 """The largest joint speed (rad/s) that counts as not moving."""
 WAIT_S = 60.0
@@ -58,10 +60,7 @@ class ArmRecorder:
         return count
 
     def wait_until(self, predicate: Callable[[], bool], what: str, timeout: float = WAIT_S) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            assert time.monotonic() < deadline, f"{what}: not within {timeout} s"
-            time.sleep(0.002)
+        wait_until(predicate, what, timeout=timeout, poll_s=0.002)
 
 
 

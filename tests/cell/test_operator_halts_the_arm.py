@@ -118,9 +118,8 @@ def cell(tmp_path: Path, device_process: DeviceFactory, repo_root: Path) -> Iter
 def assert_halted_and_still(cell: Cell, sent: float, rest_state: str) -> ArmSample:
     """The arm halted within the guard after ``sent``, the cell rests, and the arm stays put for QUIET_S."""
     cell.arm.wait_until(lambda: any(s.speed <= STILL and s.mode != "moving" for s in cell.arm.since(sent)),
-                        "the arm halting", timeout=WAIT_S)
+                        "the arm halting after the command", timeout=HALT_GUARD_S)
     halted = next(s for s in cell.arm.since(sent) if s.speed <= STILL and s.mode != "moving")
-    assert halted.received - sent <= HALT_GUARD_S, f"the arm halted {halted.received - sent:.3f} s after the command"
     cell.wait_state(rest_state)
     rested = time.monotonic()
     cell.arm.wait_until(lambda: bool(cell.arm.since(rested + QUIET_S)), "arm/state streaming through the quiet window")
@@ -168,9 +167,8 @@ def test_a_signal_stops_the_arm_and_the_controller_exits_at_rest(cell: Cell) -> 
     sent = time.monotonic()
     cell.controller.send_signal(signal.SIGTERM)
     cell.arm.wait_until(lambda: any(s.speed <= STILL and s.mode != "moving" for s in cell.arm.since(sent)),
-                        "the arm halting after SIGTERM")
+                        "the arm halting after SIGTERM", timeout=HALT_GUARD_S)
     halted = next(s for s in cell.arm.since(sent) if s.speed <= STILL and s.mode != "moving")
-    assert halted.received - sent <= HALT_GUARD_S
     assert cell.controller.wait(timeout=30) == 1
     assert cell.controller.stdout is not None
     output = cell.controller.stdout.read()

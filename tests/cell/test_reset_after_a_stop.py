@@ -4,7 +4,6 @@ or refuses with the arm's reason and leaves the cell Stopped, never ending the c
 from __future__ import annotations
 
 import threading
-import time
 from functools import partial
 from typing import Any
 
@@ -20,6 +19,7 @@ from hal.interfaces import CommandRefusedError
 from hal.messages import ArmMode
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
+from tests.waiting import wait_until
 from trees.loader import load_tree
 
 pytestmark = pytest.mark.slow
@@ -28,10 +28,7 @@ WAIT_S = 30.0
 
 
 def _wait(predicate: Any, what: str, timeout: float = WAIT_S) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, f"{what} not within {timeout} s"
-        time.sleep(0.005)
+    wait_until(predicate, what, timeout=timeout, poll_s=0.005)
 
 
 def test_the_operators_reset_after_an_emergency_stop_over_zenoh_clears_the_arm_and_the_cell_runs_again(

@@ -28,6 +28,7 @@ from cell.runtime.control import CellControlError, CellControlServer, read_state
 from cell.runtime.packml import CellStateMachine, State
 from hal.transport.config import free_loopback_port
 from hal.transport.keys import KeySpace
+from tests.waiting import wait_until
 
 if TYPE_CHECKING:
     from tests.devices import DeviceFactory
@@ -167,9 +168,9 @@ def cell(station: Station) -> Iterator[dict[str, Any]]:
     machine = CellStateMachine()
     server = CellControlServer(sessions["controller"], machine, KEYS).start()
     try:
-        deadline = time.monotonic() + 10.0  # declarations travel through the router: wait until routed
-        while not _replies(sessions["controller"], KEYS.arm_execute, b"ping", timeout=0.5):
-            assert time.monotonic() < deadline, "the controller never reached the arm through the router"
+        # declarations travel through the router: wait until routed
+        wait_until(lambda: _replies(sessions["controller"], KEYS.arm_execute, b"ping", timeout=0.5),
+                   "the controller reaching the arm through the router", timeout=10.0, poll_s=0.0)
         devices.drain()
         yield {"sessions": sessions, "devices": devices, "machine": machine}
     finally:

@@ -68,20 +68,43 @@ def run_in_thread(arm: SimArm, traj: JointTrajectory) -> tuple[threading.Thread,
 # ------------------------------------------------------------------------------------------- clock
 
 
-def test_clock_at_infinite_scale_never_sleeps_and_advances_by_waits() -> None:
+class WallClock:
+    """The wall clock the simulated clock reads (``hal.sim.clock.time``), moved only by the sleeps asked of it.
+
+    What the simulator asks of the wall clock is then exact, whatever the machine's load.
+    """
+
+    def __init__(self) -> None:
+        self.t = 0.0
+        self.slept = 0.0
+
+    def monotonic(self) -> float:
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        step = max(seconds, 1e-9)  # a wall clock always moves: a sleep shorter than its float step still passes time
+        self.t += step
+        self.slept += step
+
+
+@pytest.fixture
+def wall(monkeypatch: pytest.MonkeyPatch) -> WallClock:
+    clock = WallClock()
+    monkeypatch.setattr("hal.sim.clock.time", clock)
+    return clock
+
+
+def test_clock_at_infinite_scale_never_sleeps_and_advances_by_waits(wall: WallClock) -> None:
     clock = SimClock(math.inf)
-    start = time.monotonic()
     clock.sleep(100.0)
     clock.sleep_until(50.0)  # in the past: no change
-    assert clock.now() == 100.0 and time.monotonic() - start < 30.0  # a guard: sleeping would take 100 s
+    assert clock.now() == 100.0 and wall.slept == 0.0
 
 
-def test_clock_at_finite_scale_follows_the_wall_clock() -> None:
+def test_clock_at_finite_scale_follows_the_wall_clock(wall: WallClock) -> None:
     clock = SimClock(10.0)
-    start = time.monotonic()
-    clock.sleep(0.5)  # 0.05 s real, never less (a loaded machine may make it more)
-    elapsed = time.monotonic() - start
-    assert elapsed >= 0.045 and clock.now() >= 0.5
+    clock.sleep(0.5)  # 0.05 s of wall time
+    assert wall.slept == pytest.approx(0.05) and clock.now() == pytest.approx(0.5)
     assert clock.real_seconds(1.0) == pytest.approx(0.1)
 
 
@@ -121,15 +144,14 @@ def test_execute_reports_dense_samples_of_the_executed_motion(
 
 
 def test_time_scale_sets_the_wall_time_of_a_motion(
-        make_arm: Callable[..., tuple[SimArm, RecordingWorld]], ramp: Callable[..., JointTrajectory]) -> None:
+        make_arm: Callable[..., tuple[SimArm, RecordingWorld]], ramp: Callable[..., JointTrajectory],
+        wall: WallClock) -> None:
     fast, _ = make_arm(math.inf)
-    start = time.monotonic()
     fast.execute(ramp(HOME_Q, DELTA, 100.0))
-    assert time.monotonic() - start < 30.0  # a guard: at real time the motion would take 100 s
+    assert wall.slept == 0.0  # at infinite scale a 100 s motion waits for nothing
     real, _ = make_arm(1.0)
-    start = time.monotonic()
     real.execute(ramp(HOME_Q, DELTA, 0.25))
-    assert time.monotonic() - start >= 0.24  # real time: the motion takes its duration, never less
+    assert wall.slept == pytest.approx(0.25, abs=0.011)  # real time: the motion takes its duration (to a cycle)
 
 
 def test_stop_takes_effect_within_one_cycle_and_leaves_the_arm_ready(

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import itertools
-import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import py_trees
 import pytest
@@ -12,6 +11,7 @@ import pytest
 from behaviours import decisions
 from domain.perceived import Perception
 from domain.scene import COMBINATIONS, ShoeState, VisibleSide
+from tests.waiting import wait_until
 from trees.builder import build_tree
 from trees.loader import available_trees, load_tree
 
@@ -221,11 +221,7 @@ def test_tree_chooses_the_same_first_step_as_the_reference_in_every_situation(
         root = build_tree(spec)
         tree = py_trees.trees.BehaviourTree(root)
         tree.setup(timeout=5.0)
-        deadline = time.monotonic() + 5.0
-        while not skills.planned and root.status not in (Status.FAILURE, Status.SUCCESS):
-            assert time.monotonic() < deadline, "tree neither planned nor finished"
-            tree.tick()
-            time.sleep(0.0002)
+        _tick_until_planned(tree, skills)
         tree.shutdown()
         sit = decisions.situation_from(perception)
         expected = decisions.decide(sit, spec.params.replace(use_contact=contact))
@@ -258,3 +254,14 @@ def test_open_loop_has_no_fallback_either(run: RunTree, fake_world: type[FakeWor
     assert [s.skill for s in progress.steps if s.skill != "go_home"] == ["place_first", "contact_place"]
     assert not progress.fallbacks
     assert progress.failure is not None and "contact_place" in progress.failure
+
+
+def _tick_until_planned(tree: py_trees.trees.BehaviourTree, skills: Any) -> None:
+    """Tick until the tree asked ``skills`` for a plan or ended (a hang guard of 5 s)."""
+    def planned_or_done() -> bool:
+        if skills.planned or tree.root.status in (Status.FAILURE, Status.SUCCESS):
+            return True
+        tree.tick()
+        return False
+
+    wait_until(planned_or_done, "the tree planning or finishing", timeout=5.0, poll_s=0.0002)

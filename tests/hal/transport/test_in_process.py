@@ -18,6 +18,7 @@ from hal.sim.hooks import EmptyWorld
 from hal.sim.station import SimStation
 from hal.transport.clients import ZenohArm
 from hal.transport.keys import KeySpace
+from tests.waiting import call_within
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -164,12 +165,10 @@ def test_client_misuse_and_absent_device_raise_typed_errors(
         lonely.read_state()
     lonely.connect()
     try:
-        start = time.monotonic()
-        with pytest.raises(DeviceUnavailableError, match="alive/arm"):
-            lonely.execute(ramp(HOME_Q, DELTA, 100.0))
+        with pytest.raises(DeviceUnavailableError, match="alive/arm"):  # not the motion's 100 s reply
+            call_within(lambda: lonely.execute(ramp(HOME_Q, DELTA, 100.0)), "execute to an absent arm")
         with pytest.raises(DeviceUnavailableError):
-            lonely.read_state()
-        assert time.monotonic() - start < 30.0  # a guard: waiting for a reply would take the motion's 100 s
+            call_within(lonely.read_state, "reading an absent arm")
     finally:
         lonely.close()
 

@@ -19,6 +19,7 @@ from hal.messages import ArmMode, GripperCommand
 from hal.transport.clients import ZenohArm, ZenohCamera, ZenohGripper
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
+from tests.waiting import call_within, wait_until
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -81,14 +82,9 @@ def test_killed_device_token_goes_and_commands_fail_fast(
         assert arm.wait_for_device(10.0)
         q = arm.read_state().q
         device.kill()
-        killed = time.monotonic()
-        while arm.device_present() and time.monotonic() - killed < 30.0:  # a guard: the link closes at the kill
-            time.sleep(0.005)
-        assert not arm.device_present()
-        start = time.monotonic()
-        with pytest.raises(DeviceUnavailableError, match="liveliness token"):
-            arm.execute(ramp(q, (0.1, 0, 0, 0, 0, 0), 100.0))
-        assert time.monotonic() - start < 30.0  # a guard: waiting for a reply would take the motion's 100 s
+        wait_until(lambda: not arm.device_present(), "the killed device's link closing", timeout=30.0, poll_s=0.005)
+        with pytest.raises(DeviceUnavailableError, match="liveliness token"):  # not the motion's 100 s reply
+            call_within(lambda: arm.execute(ramp(q, (0.1, 0, 0, 0, 0, 0), 100.0)), "execute to a dead device")
         with pytest.raises(DeviceUnavailableError):
             arm.read_state()  # the last state seen is stale: refused, not returned
         arm.close()
@@ -133,13 +129,10 @@ def test_pending_execute_fails_fast_when_the_device_dies(
 
         runner = threading.Thread(target=run)
         runner.start()
-        deadline = time.monotonic() + 5.0
-        while arm.read_state().mode is not ArmMode.MOVING and time.monotonic() < deadline:
-            time.sleep(0.005)
+        wait_until(lambda: arm.read_state().mode is ArmMode.MOVING, "the motion starting", timeout=30.0, poll_s=0.005)
         device.kill()
-        killed = time.monotonic()
         runner.join(30.0)  # a guard: the motion's reply would take 60 s
-        assert not runner.is_alive() and time.monotonic() - killed < 30.0
+        assert not runner.is_alive()
         assert len(errors) == 1 and isinstance(errors[0], DeviceUnavailableError)
         assert "went away" in str(errors[0]) or "query closed" in str(errors[0])
         arm.close()
