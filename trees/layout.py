@@ -186,7 +186,7 @@ def layout_tree(root: py_trees.behaviour.Behaviour, show_status: bool = False) -
     """The outline layout of the tree under ``root``; with ``show_status`` each box carries its status
     (``SUCCESS``, ``FAILURE``, ``RUNNING``, ``INVALID``) and the branch from the root to ``root.tip()``
     is marked."""
-    branch = _branch(root) if show_status else set()
+    branch = running_branch(root) if show_status else set()
     order: list[tuple[py_trees.behaviour.Behaviour, int, int | None]] = []
 
     def visit(node: py_trees.behaviour.Behaviour, depth: int, parent: int | None) -> None:
@@ -209,7 +209,7 @@ def layout_tree(root: py_trees.behaviour.Behaviour, show_status: bool = False) -
     return TreeLayout(root.name, width, height, tuple(boxes), connectors, legend, show_status)
 
 
-def _branch(root: py_trees.behaviour.Behaviour) -> set[str]:
+def running_branch(root: py_trees.behaviour.Behaviour) -> set[str]:
     """The ids of the nodes from the root down to its tip (empty when nothing was ticked)."""
     node = root.tip()
     ids: set[str] = set()

@@ -55,7 +55,7 @@ from cell.runtime.observers import PairObserver
 from cell.tools import recording as rec
 from cell.tools.arm_sampler import ArmSampler, ArmStateReader
 from cell.tools.mcap_overlay import image_annotations
-from cell.tools.telemetry import tree_status
+from cell.tools.tree_status import TREE_PERIOD_S, TreeChanges, tree_status
 from hal.robot import RobotDescription, default_robot
 
 if TYPE_CHECKING:
@@ -68,8 +68,6 @@ if TYPE_CHECKING:
 
 ARM_RATE_HZ = 50.0
 """How often the arm's state is sampled into /arm/joint_states and /tf while recording."""
-TREE_PERIOD_S = 0.1
-"""Shortest time between two /tree/status messages made from ticks (every skill's end is always recorded)."""
 SAMPLER_JOIN_S = 2.0
 """How long close() waits for the sampler thread (it waits at most one read of the arm's state)."""
 PNG_COMPRESSION = 1
@@ -110,7 +108,6 @@ class FoxgloveObserver(PairObserver):
         self.context = context
         self.robot = robot
         self.arm_rate_hz = arm_rate_hz
-        self.tree_period_s = tree_period_s
         self.counts: dict[str, int] = {}
         """Messages written per topic (what written() reports; tests compare it with the file)."""
         self._lock = threading.Lock()
@@ -119,8 +116,7 @@ class FoxgloveObserver(PairObserver):
         self._steps = 0
         self._last_ns = 0
         self._params_sent: tuple[int, dict[str, Any]] | None = None
-        self._tree_sent_at = 0.0
-        self._tree_seen: tuple[str, ...] = ()
+        self._tree = TreeChanges(tree_period_s)
         self._world_T_camera: NDArray[np.float64] | None = None
         self._sampler: ArmSampler | None = None
         self._joint_names: tuple[str, ...] = ()
@@ -257,20 +253,16 @@ class FoxgloveObserver(PairObserver):
         self._log_json(rec.TREE_PARAMS, {"schema": rec.PARAMS_SCHEMA, "pair": pair, "params": body})
 
     def tick(self, root: py_trees.behaviour.Behaviour) -> object:
-        """The tree's statuses when they changed, at most every ``tree_period_s`` (ticks come every few ms)."""
-        statuses = tuple(node.status.value for node in root.iterate())
-        now = time.monotonic()
+        """The tree's statuses when they changed, at most every ``tree_period_s``, always at the pair's end."""
         with self._lock:
-            if statuses == self._tree_seen or now - self._tree_sent_at < self.tree_period_s:
+            if not self._tree.due(root):
                 return None
-            self._tree_seen, self._tree_sent_at = statuses, now
         self._log_json(rec.TREE_STATUS, {**tree_status(root), "pair": self._pair, "label": None})
         return None
 
     def tree(self, root: py_trees.behaviour.Behaviour, label: str) -> object:
         with self._lock:
-            self._tree_seen = tuple(node.status.value for node in root.iterate())
-            self._tree_sent_at = time.monotonic()
+            self._tree.sent(root)
         self._log_json(rec.TREE_STATUS, {**tree_status(root), "pair": self._pair, "label": label})
         return None
 

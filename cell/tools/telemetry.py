@@ -5,8 +5,8 @@ on keys of its own, published by :class:`CellTelemetry` (a pair observer) on the
 control session:
 
 - ``cell/tree``: ``shoepack.tree_status/1``, the packing tree's nodes in pre-order with their
-  status and the running branch, on every change of status (at most every ``TREE_PERIOD_S``) and
-  after every skill;
+  status and the running branch, when it changed (cell/tools/tree_status.py: at most every 0.1 s,
+  always at the pair's end) and after every skill;
 - ``cell/perception``: the camera frame of the last perception as JPEG, with the keypoints, states,
   sides and box drawn, and the ``shoepack.perception_overlay/1`` header as the attachment;
 - ``cell/pair``: ``shoepack.pair_progress/1``, the current pair's steps, running leaf and the plan the
@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import cv2
@@ -36,6 +36,7 @@ from cell.runtime.causes import cause_table
 from cell.runtime.observers import PairObserver
 from cell.runtime.production_log import Outcome, compute_figures
 from cell.tools.record import draw_perception
+from cell.tools.tree_status import TreeChanges, tree_status
 from hal.messages import dumps
 from hal.transport.keys import KeySpace
 from hal.transport.wire import BYTES, JSON, send_reply
@@ -47,62 +48,13 @@ if TYPE_CHECKING:
     from hal.messages import RgbdFrame
     from skills.plan import MotionPlan
 
-TREE_SCHEMA = "shoepack.tree_status/1"
 OVERLAY_SCHEMA = "shoepack.perception_overlay/1"
 PAIR_SCHEMA = "shoepack.pair_progress/1"
 FIGURES_SCHEMA = "shoepack.cell_figures/1"
 
-TREE_PERIOD_S = 0.1
-"""Shortest time between two tree samples published from ticks (a tick comes every few ms while a skill runs)."""
 LAST_PAIRS = 10
 """How many of the run's last pairs ``cell/figures`` lists."""
 JPEG_QUALITY = 80
-
-
-def tree_status(root: py_trees.behaviour.Behaviour) -> dict[str, Any]:
-    """The ``shoepack.tree_status/1`` object of a tree: nodes in pre-order, each with its parent's index.
-
-    ``on_branch`` marks the running branch: the nodes from the root to the running leaf (``tip``).
-    """
-    tip = root.tip()
-    branch: set[int] = set()
-    node = tip
-    while node is not None:
-        branch.add(id(node))
-        node = node.parent
-    nodes: list[dict[str, Any]] = []
-
-    def walk(behaviour: py_trees.behaviour.Behaviour, parent: int | None, depth: int) -> None:
-        index = len(nodes)
-        nodes.append({"name": behaviour.name, "type": type(behaviour).__name__, "kind": _kind(behaviour),
-                      "status": behaviour.status.value, "parent": parent, "depth": depth,
-                      "on_branch": id(behaviour) in branch and tip is not None})
-        for child in behaviour.children:
-            walk(child, index, depth + 1)
-
-    walk(root, None, 0)
-    return {"schema": TREE_SCHEMA, "root": root.name, "status": root.status.value,
-            "tip": None if tip is None else tip.name, "nodes": nodes}
-
-
-def _kind(node: py_trees.behaviour.Behaviour) -> str:
-    if isinstance(node, py_trees.composites.Sequence):
-        return "sequence"
-    if isinstance(node, py_trees.composites.Selector):
-        return "selector"
-    if isinstance(node, py_trees.composites.Parallel):
-        return "parallel"
-    if isinstance(node, py_trees.decorators.Decorator):
-        return "decorator"
-    return "leaf"
-
-
-def _statuses(root: py_trees.behaviour.Behaviour) -> tuple[str, ...]:
-    def walk(node: py_trees.behaviour.Behaviour) -> Iterator[str]:
-        yield node.status.value
-        for child in node.children:
-            yield from walk(child)
-    return tuple(walk(root))
 
 
 def _with_robot_times(final: list[dict[str, Any]], heard: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -148,8 +100,7 @@ class CellTelemetry(PairObserver):
                                                            else JSON)
                             for key in (keys.cell_tree, keys.cell_perception, keys.cell_pair, keys.cell_figures)}
         self._queryables: list[Any] = [session.declare_queryable(key, self._answerer(key)) for key in self._publishers]
-        self._tree_sent = 0.0
-        self._tree_seen: tuple[str, ...] = ()
+        self._tree = TreeChanges()
         self._frames = 0
         self._pair: dict[str, Any] = {"schema": PAIR_SCHEMA, "index": None, "steps": [], "running": None,
                                       "ended": False}
@@ -179,11 +130,8 @@ class CellTelemetry(PairObserver):
         if running != self._pair["running"]:
             self._pair["running"] = running
             self._publish_pair()
-        ended = root.status is not py_trees.common.Status.RUNNING  # the last tick of a pair is never held back
-        if ended or time.monotonic() - self._tree_sent >= TREE_PERIOD_S:
-            statuses = _statuses(root)
-            if statuses != self._tree_seen:
-                self._publish_tree(root, statuses)
+        if self._tree.due(root):
+            self._publish_tree(root)
         return None
 
     def plan(self, plan: MotionPlan) -> object:
@@ -198,7 +146,8 @@ class CellTelemetry(PairObserver):
         return None
 
     def tree(self, root: py_trees.behaviour.Behaviour, label: str) -> object:
-        self._publish_tree(root, _statuses(root))
+        self._tree.sent(root)
+        self._publish_tree(root)
         return None
 
     def summary(self, summary: dict[str, Any]) -> object:
@@ -220,8 +169,7 @@ class CellTelemetry(PairObserver):
 
     # ------------------------------------------------------------------------------ publishing
 
-    def _publish_tree(self, root: py_trees.behaviour.Behaviour, statuses: tuple[str, ...]) -> None:
-        self._tree_seen, self._tree_sent = statuses, time.monotonic()
+    def _publish_tree(self, root: py_trees.behaviour.Behaviour) -> None:
         self._put(self.keys.cell_tree, dumps(tree_status(root)))
 
     def _publish_pair(self) -> None:

@@ -4,7 +4,7 @@
 
 const HMI = (() => {
   const $ = (id) => document.getElementById(id);
-  const SYMBOL = { sequence: "→", selector: "?", parallel: "⇉", decorator: "◇", leaf: "•" };
+  const SYMBOL = { sequence: "→", selector: "?", parallel: "⇉", decorator: "◇", condition: "○", skill: "▶", action: "■" };
 
   function el(tag, text, cls) {
     const e = document.createElement(tag);

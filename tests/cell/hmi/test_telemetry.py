@@ -22,7 +22,7 @@ import zenoh
 from cell.cli import main
 from cell.runtime.control import CellControlError, read_state, send_command
 from cell.runtime.production_log import ProductionLog
-from cell.tools.telemetry import tree_status
+from cell.tools.tree_status import tree_status
 from hal.transport.config import free_loopback_endpoint, loopback_config, open_session
 from hal.transport.keys import KeySpace
 from tests.waiting import wait_until
@@ -165,3 +165,24 @@ def test_figures_count_this_runs_pairs_by_cause_from_the_production_log(tmp_path
     assert figures["figures"]["cycles"] == 2 and figures["figures"]["pairs_packed"] == 1
     assert [(c["cause"], c["pairs"]) for c in figures["failures_by_cause"]] == [("detection", 1)]
     assert [p["outcome"] for p in figures["last_pairs"]] == ["failure", "success"]  # newest first
+
+
+def test_a_tree_is_sent_when_it_changed_never_held_back_at_its_end() -> None:
+    import py_trees
+
+    from cell.tools.tree_status import TreeChanges
+
+    leaf = py_trees.behaviours.StatusQueue(name="Moving", queue=[py_trees.common.Status.RUNNING] * 3,
+                                           eventually=py_trees.common.Status.SUCCESS)
+    root = py_trees.composites.Sequence("Pack", memory=True, children=[leaf])
+    every_change, throttled = TreeChanges(period_s=0.0), TreeChanges(period_s=1e9)
+    root.tick_once()
+    assert every_change.due(root) and throttled.due(root)  # the first status is a change
+    root.tick_once()
+    assert not every_change.due(root) and not throttled.due(root)  # nothing changed
+    throttled.sent(root)
+    for _ in range(3):
+        root.tick_once()
+    assert root.status is py_trees.common.Status.SUCCESS
+    assert throttled.due(root)  # the tree ended: sent although the period has not passed
+    assert every_change.due(root) and not every_change.due(root)
