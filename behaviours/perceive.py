@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import py_trees
 from py_trees.common import Access, Status
@@ -18,6 +18,10 @@ from py_trees.common import Access, Status
 from behaviours import world_model as wm
 from domain.perceived import Perception
 from hal.messages import RgbdFrame
+from perception.belief import PairBelief
+
+if TYPE_CHECKING:
+    from perception.prior import ShoePrior
 
 
 class PerceptionSource(Protocol):
@@ -38,17 +42,37 @@ class FramePerceiver(Protocol):
     def perceive(self, frame: RgbdFrame) -> Perception: ...
 
 
+def expect_pair(source: object, prior: ShoePrior | None) -> None:
+    """Tell a perception source, or a perceiver, that a pair of the ``prior``'s type starts, if it can use that.
+
+    The camera's perceiver then perceives with the type's catalogue prior and the pair's footprints
+    (perception.prior, perception.split); the oracle has no use for either. A wrapper of a source or
+    a perceiver (a recorder's, a timer's) passes it on with this, so that observing a run never
+    changes what it perceives.
+    """
+    start = getattr(source, "expect_pair", None)
+    if callable(start):
+        start(prior)
+
+
 class CameraPerception:
-    """Camera + perceiver as a :class:`PerceptionSource`: one ``camera.read`` then ``perceiver.perceive``."""
+    """Camera + perceiver as a :class:`PerceptionSource`: one ``camera.read``, ``perceiver.perceive``, and
+    the pair's tracked belief (perception.belief: which shoe is the left one, over the pair's frames)."""
 
     def __init__(self, camera: FrameReader, perceiver: FramePerceiver, read_timeout_s: float = 5.0) -> None:
         self.camera = camera
         self.perceiver = perceiver
         self.read_timeout_s = read_timeout_s
+        self.belief = PairBelief()
 
     def perceive(self) -> Perception:
         frame = self.camera.read(timeout=self.read_timeout_s)
-        return self.perceiver.perceive(frame)
+        return self.belief.update(self.perceiver.perceive(frame))
+
+    def expect_pair(self, prior: ShoePrior | None) -> None:
+        """A pair starts: the perceiver learns its type, the belief forgets the last pair's shoes."""
+        self.belief.reset()
+        expect_pair(self.perceiver, prior)
 
 
 class Perceive(py_trees.behaviour.Behaviour):

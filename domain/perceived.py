@@ -79,6 +79,10 @@ class Perception:
     table_z: float = 0.0
     stamp: float = 0.0
     timings_ms: dict[str, float] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+    """What perception decided beyond the frame itself, in words (a catalogue value used for a reading
+    far from it, a keypoint placed by the type's length, a state the type cannot rest in): the result
+    is usable, and a person reading a failure can see where it did not come from the frame alone."""
 
     @property
     def ok(self) -> bool:

@@ -58,7 +58,8 @@ def mask_in_bbox(heights: NDArray[np.float64], bbox: tuple[float, float, float, 
     return out
 
 
-def _iou(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> float:
+def bbox_iou(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> float:
+    """Intersection over union of two (x, y, w, h) boxes."""
     ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
     iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
     inter = ix * iy
@@ -76,7 +77,7 @@ def masks_for_labels(detector: Detector, frame: RgbdFrame, heights: NDArray[np.f
     another labelled shoe, falls back to :func:`mask_in_bbox`.
     """
     found = detector.detect(frame, heights).shoes
-    iou = np.array([[_iou(bbox, d.bbox) for d in found] for bbox in bboxes]).reshape(len(bboxes), len(found))
+    iou = np.array([[bbox_iou(bbox, d.bbox) for d in found] for bbox in bboxes]).reshape(len(bboxes), len(found))
     masks = []
     for i, bbox in enumerate(bboxes):
         best = int(np.argmax(iou[i])) if len(found) else -1

@@ -30,6 +30,7 @@ from domain.scene import ShoeState, VisibleSide
 from perception.crop import apply_matrix, invert_matrix, shoe_crop_matrix, warp
 from perception.dataset import CocoDataset, KeypointSample, load_coco
 from perception.deproject import HeightMapper, intersect_plane_z
+from perception.detection_eval import evaluate_detection
 from perception.geometry import (
     HEEL,
     INSIDE,
@@ -256,7 +257,9 @@ def evaluate_dataset(data: str | Path, weights: str | Path | None = None,
                      threshold: float | None = None) -> dict[str, Any]:
     model = KeypointModel(weights)
     check_unseen(model.net.extra, dataset_origin(data), str(data))
-    report = evaluate(load_coco(data), model, threshold)
+    dataset = load_coco(data)
+    report = evaluate(dataset, model, threshold)
+    report["detection"] = evaluate_detection(dataset)
     report["data"] = str(data)
     return _public(report)
 
@@ -272,7 +275,9 @@ def evaluate_synthetic(n: int, seed: int = 7, weights: str | Path | None = None,
     check_unseen(model.net.extra, DataOrigin("synth", seed), f"synthetic seed {seed}")
     with tempfile.TemporaryDirectory(prefix="shoepack-eval-") as tmp:
         write_dataset(tmp, n, seed)
-        report = evaluate(load_coco(tmp), model, threshold)
+        dataset = load_coco(tmp)
+        report = evaluate(dataset, model, threshold)
+        report["detection"] = evaluate_detection(dataset)
     report["data"] = f"synthetic:{n}:seed={seed}"
     return _public(report)
 
@@ -296,5 +301,10 @@ def format_report(r: dict[str, Any]) -> str:
                  f"{_fmt(r['visible_side_accuracy'])}, by type {r['state_accuracy_by_type']}")
     by_place = ", ".join(f"{k} {v:.3f}" for k, v in r.get("state_and_side_accuracy_by_place", {}).items())
     lines.append(f"state and visible side right, by place: {by_place}")
+    det = r.get("detection")
+    if det is not None:
+        lines.append(f"detection (perception/detection_eval.py): AP50 {det['ap50']:.3f} (precision "
+                     f"{det['precision']:.3f}, recall {det['recall']:.3f}); of {det['labelled']} shoes {det['missed']} "
+                     f"missed, {det['merged']} detections holding two or more, {det['extra']} extra")
     lines.append(f"{r['n_shoes']} shoes ({r['n_top']} in the top state) from {r.get('data', '?')}")
     return "\n".join(lines)

@@ -49,6 +49,12 @@ def classify_state(confidence: NDArray[np.float64] | tuple[float, ...],
     (:data:`SIDE_SEPARATION`) cannot both be keypoints that lie on opposite flanks, so only the
     stronger (relative to its threshold) is visible; two peaks apart are both visible. Their
     confidences overlap far more than their positions do (a medial face lights the outside map too).
+
+    A side shoe's topline counts as seen whatever its map's peak: only a sole up hides the collar
+    (that is what makes the state bottom), and on its side the collar faces across, in view. Its
+    map's peak is where the collar is even when faint: the flank it lies on was right for all 641
+    side shoes of the camera's packing frames (seeds 9000-9004), and the skills need it to tell
+    where the upper is (45 placements were refused on seeds 9100-9109 for a topline below threshold).
     """
     conf = np.asarray(confidence, float).reshape(-1)
     if conf.shape != (len(KEYPOINT_NAMES),):
@@ -63,6 +69,7 @@ def classify_state(confidence: NDArray[np.float64] | tuple[float, ...],
             if float(np.linalg.norm(kp[OUTSIDE] - kp[INSIDE])) / length < SIDE_SEPARATION:
                 outside_up = bool(relative[OUTSIDE] >= relative[INSIDE])
                 visible[OUTSIDE], visible[INSIDE] = outside_up, not outside_up
+                visible[TOPLINE] = True
                 return ShoeState.SIDE, VisibleSide.OUTSIDE if outside_up else VisibleSide.INSIDE, tuple(visible)
             visible[OUTSIDE] = visible[INSIDE] = True
     flags = tuple(visible)
@@ -72,7 +79,8 @@ def classify_state(confidence: NDArray[np.float64] | tuple[float, ...],
     weakest = min(hidden, key=lambda i: relative[i])
     if weakest == TOPLINE:
         return ShoeState.BOTTOM, None, flags
-    return ShoeState.SIDE, VisibleSide.OUTSIDE if weakest == INSIDE else VisibleSide.INSIDE, flags
+    visible[TOPLINE] = True
+    return ShoeState.SIDE, VisibleSide.OUTSIDE if weakest == INSIDE else VisibleSide.INSIDE, tuple(visible)
 
 
 def grasp_yaw(heel_xy: NDArray[np.float64], toe_xy: NDArray[np.float64],

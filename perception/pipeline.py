@@ -10,6 +10,7 @@ exception reaches the caller.
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -35,6 +36,8 @@ from perception.geometry import (
     shoe_position,
 )
 from perception.network import KeypointNet, load_weights
+from perception.prior import ShoePrior, allowed_state, complete_ends, size_or_section
+from perception.split import FootprintMemory
 
 SHIPPED_WEIGHTS = Path(__file__).with_name("weights") / "keypointnet.pt"
 
@@ -78,6 +81,9 @@ FLYING_PIXEL_M = 0.08
 """A depth pixel this far above the median of its 3x3 neighbourhood is an edge artefact, not the shoe
 (a median filter itself would also flatten a top shoe's collar, its highest point, by 10 mm)."""
 
+MIN_PART_M2 = 0.008
+"""Least top-view area of each part when two touching shoes are parted (a shoe shows 0.02-0.03 m2)."""
+
 RIM_CLEARANCE_M = 0.02
 """How far a shoe in the box may reach above the rim and still count as packed (the simulator's own
 tolerance; a lid still closes on a soft upper)."""
@@ -97,7 +103,7 @@ class Perceiver:
     def __init__(self, weights: str | Path | None = None, intrinsics: CameraIntrinsics = D415_COLOR_640x480,
                  world_T_camera: NDArray[np.float64] | None = None, table_z: float = 0.0,
                  threshold: float | list[float] | None = None, expected_shoes: int = 2, detector: Detector | None = None,
-                 box_wall: float = 0.004, model: KeypointModel | None = None) -> None:
+                 box_wall: float = 0.004, model: KeypointModel | None = None, prior: ShoePrior | None = None) -> None:
         self.intrinsics = intrinsics
         self.world_T_camera = default_camera_pose() if world_T_camera is None else np.asarray(world_T_camera, float)
         self.table_z = table_z
@@ -105,6 +111,11 @@ class Perceiver:
         self.box_wall = box_wall
         self.model = model or KeypointModel(weights)
         self.threshold = self.model.threshold if threshold is None else threshold
+        self.prior: ShoePrior | None = prior
+        """The type being packed (:meth:`expect_pair`), or None."""
+        self.footprints: FootprintMemory | None = None
+        """The pair's shoes' last footprints once :meth:`expect_pair` was called; before, each frame is
+        perceived alone, as the paper does."""
         self.heights = HeightMapper(intrinsics, self.world_T_camera, table_z)
         self.detector: Detector = detector or DepthDetector(intrinsics, self.world_T_camera, table_z,
                                                                  expected_shoes=expected_shoes)
@@ -120,6 +131,7 @@ class Perceiver:
 
     def _perceive(self, frame: RgbdFrame, t0: float) -> Perception:
         problems: list[str] = []
+        notes: list[str] = []
         k = self.intrinsics
         if frame.depth.shape != (k.height, k.width):
             return Perception(problems=(f"frame is {frame.depth.shape[1]}x{frame.depth.shape[0]}, the perceiver "
@@ -144,10 +156,16 @@ class Perceiver:
         t1 = time.perf_counter()
         det = self.detector.detect(frame, heights)
         problems.extend(det.problems)
+        detected = det.shoes
+        if self.footprints is not None:
+            min_pixels = int(MIN_PART_M2 * self._px_per_m(0.06) ** 2)
+            detected, parted = self.footprints.split(detected, min_pixels)
+            notes.extend(parted)
+            self.footprints.remember(detected)
         t2 = time.perf_counter()
         box = self._box(det.box, problems)
         candidates: list[ShoeDetection] = []
-        for d in det.shoes:
+        for d in detected:
             if d.touches_border:
                 problems.append(f"a shoe is partly out of view at pixels {d.bbox} (no pose given)")
             else:
@@ -163,13 +181,13 @@ class Perceiver:
             crops = np.stack([warp(frame.color, m, self.model.size) for m in mats])
             kp_crop, conf = self.model(crops)
             for d, m, kp, c in zip(candidates, mats, kp_crop, conf, strict=True):
-                shoe = self._shoe(d, apply_matrix(invert_matrix(m), kp), c, heights, surface, problems)
+                shoe = self._shoe(d, apply_matrix(invert_matrix(m), kp), c, heights, surface, problems, notes)
                 if shoe is not None:
                     (in_box if d.in_box else shoes).append(shoe)
         t3 = time.perf_counter()
         if box is not None:
             problems.extend(shoes_above_rim(in_box, box))
-        found = len(det.shoes)  # every shoe seen counts, with a pose or not
+        found = len(detected)  # every shoe seen counts, with a pose or not
         if found == 0:
             problems.append("no shoe found")
         elif found != self.expected_shoes:
@@ -177,7 +195,13 @@ class Perceiver:
                             f"{len(in_box)} in the box), expected {self.expected_shoes}")
         timings = {"prepare_ms": (t1 - t0) * 1e3, "detect_ms": (t2 - t1) * 1e3, "keypoints_ms": (t3 - t2) * 1e3,
                    "total_ms": (time.perf_counter() - t0) * 1e3}
-        return Perception(tuple(shoes), box, tuple(in_box), tuple(problems), self.table_z, frame.stamp, timings)
+        return Perception(tuple(shoes), box, tuple(in_box), tuple(problems), self.table_z, frame.stamp, timings,
+                          tuple(notes))
+
+    def _px_per_m(self, height: float) -> float:
+        """Image pixels per metre on a horizontal plane ``height`` above the table (pinhole, camera looking down)."""
+        dist = float(self.world_T_camera[2, 3]) - self.table_z - height
+        return math.sqrt(self.intrinsics.fx * self.intrinsics.fy) / max(dist, 0.05)
 
     def _box(self, det: BoxDetection | None, problems: list[str]) -> PerceivedBox | None:
         if det is None:
@@ -194,19 +218,41 @@ class Perceiver:
             problems.append(f"box contour unusable: {exc}")
             return None
 
+    def expect_pair(self, prior: ShoePrior | None) -> None:
+        """A new pair starts: perceive knowing its type (perception.prior; None: a type the catalogue
+        does not hold) and the footprints of its shoes from frame to frame (perception.split)."""
+        self.prior = prior
+        self.footprints = FootprintMemory(self.expected_shoes)
+
     def _shoe(self, det: ShoeDetection, kp_px: NDArray[np.float64], conf: NDArray[np.float64],
               heights: NDArray[np.float64], surface: NDArray[np.float64],
-              problems: list[str]) -> PerceivedShoe | None:
-        state, side, visible = classify_state(conf, self.threshold, kp_px)
-        if not (visible[TOE] and visible[HEEL]):
-            problems.append(f"shoe at pixels {det.bbox}: toe or heel not found (confidence toe {conf[TOE]:.2f}, "
-                            f"heel {conf[HEEL]:.2f}); no pose given")
-            return None
+              problems: list[str], notes: list[str]) -> PerceivedShoe | None:
+        prior = self.prior
+        where = f"shoe at pixels {det.bbox}"
+        if prior is None:
+            state, side, visible = classify_state(conf, self.threshold, kp_px)
+        else:
+            state, side, visible, note = allowed_state(conf, self.threshold, kp_px, prior)
+            if note is not None:
+                notes.append(f"{where}: {note}")
+            if state not in prior.stable_states:
+                problems.append(f"{where}: read {state}, a state a {prior.shoe_type} cannot rest in; no pose given")
+                return None
         ys, xs = np.nonzero(det.mask)
         mask_h = heights[ys, xs]
         fallback = float(np.nanmedian(mask_h)) if np.isfinite(mask_h).any() else float("nan")
         if not np.isfinite(fallback):
-            problems.append(f"shoe at pixels {det.bbox}: no depth on the shoe; no pose given")
+            problems.append(f"{where}: no depth on the shoe; no pose given")
+            return None
+        if prior is not None and visible[TOE] != visible[HEEL]:
+            completed = complete_ends(kp_px, visible, det.mask, prior.length * self._px_per_m(fallback), TOE, HEEL)
+            if completed is not None:
+                kp_px, note = completed
+                visible = tuple(True if i in (TOE, HEEL) else v for i, v in enumerate(visible))
+                notes.append(f"{where}: {note}")
+        if not (visible[TOE] and visible[HEEL]):
+            problems.append(f"{where}: toe or heel not found (confidence toe {conf[TOE]:.2f}, "
+                            f"heel {conf[HEEL]:.2f}); no pose given")
             return None
         hs = np.array([local_height(heights, det.mask, p) for p in kp_px])
         hs = np.where(np.isfinite(hs), hs, fallback)
@@ -218,8 +264,12 @@ class Perceiver:
         try:
             width, height = section_size(xy, surface[ys, xs], yaw)
         except ValueError as exc:
-            problems.append(f"shoe at pixels {det.bbox}: {exc}")
+            problems.append(f"{where}: {exc}")
             return None
+        if prior is not None and not det.in_box:  # in the box a high H is news: a shoe resting on the rim
+            width, height, note = size_or_section(width, height, state, prior)
+            if note is not None:
+                notes.append(f"{where}: {note}")
         length = float(np.linalg.norm(points[TOE, :2] - points[HEEL, :2]))
         return PerceivedShoe(points, visible, tuple(float(c) for c in conf), state, side,
                              shoe_position(points[TOE], points[HEEL], self.table_z), yaw, width, height, length,

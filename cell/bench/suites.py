@@ -6,6 +6,7 @@ pair (``cell.commands.run.pack_pair``), so a suite is just a list of specs.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from domain.catalogue import default_shoe, load_shoe, paper_shoes
@@ -47,9 +48,11 @@ def counts_specs(seed: int, shoe: str | None = None, trials: int = 3) -> list[di
             for combo in combos_for(shoe) for contact in (True, False) for i in range(trials)]
 
 
-def pack_trial(spec: dict[str, Any]) -> dict[str, Any]:
+def pack_trial(spec: dict[str, Any], record: Path | None = None) -> dict[str, Any]:
     """One pair on a fresh in-process station (same world, physics, skills and tree as `cell run`), as
-    `cell run --json` reports it."""
+    `cell run --json` reports it; with ``record``, its frames and tree recorded there as `cell run
+    --record DIR` does (the bench does that again for the pairs that failed: a pair is repeatable)."""
+    from cell.bench.audit import AuditedPerception
     from cell.runtime.pairs import pack_pair
     from cell.station import DirectStation
     from trees.loader import load_tree
@@ -67,9 +70,57 @@ def pack_trial(spec: dict[str, Any]) -> dict[str, Any]:
 
         torch.set_num_threads(1)
     station = DirectStation.create(spec["shoe"], model.default_box, seed=spec["seed"], perception=perception)
+    recorder = None
+    if record is not None:
+        from cell.runtime.observers import Observers
+        from cell.tools.observing import attach_observers
+        from cell.tools.record import Recorder
+        from domain.scene import default_camera_pose
+
+        recorder = Recorder(record)
+        recorder.start_pair(0)
+        attach_observers(station, Observers([recorder]), default_camera_pose(), {})
+    audit = None
+    if perception == "keypointnet":  # where the camera went wrong unnoticed (the bench alone reads the truth)
+        audit = AuditedPerception(station.perception, station.world)
+        station.perception = audit
     try:
-        summary = pack_pair(station, tree, spec["combo"], spec["seed"], quiet=True)
+        summary = pack_pair(station, tree, spec["combo"], spec["seed"], quiet=True, recorder=recorder)
+        if recorder is not None:
+            recorder.summary(summary)
     finally:
         station.close()
     summary.pop("final", None)  # the report needs outcomes, not world dumps
+    if audit is not None:
+        summary["misreads"] = [m.to_json() for m in audit.misreads]
     return summary
+
+
+FRAMES_LIMIT = 40
+"""At most this many failed pairs are recorded again per bench run (each a second or two)."""
+
+
+def record_failures(records: list[dict[str, Any]], out: Path, limit: int = FRAMES_LIMIT) -> int:
+    """Record the failed closed-loop camera pairs again under ``out/<shoe>-<combo>-seed<N>/`` and set each
+    one's ``frames`` to the picture of the frame where perception first went wrong unnoticed (its first
+    misread), else of its last perception. Returns how many were recorded (folders already there are
+    reused: a resumed bench does not record twice)."""
+    done = 0
+    for r in records:
+        result, spec = r["result"], r["spec"]
+        if result.get("success") or spec["mode"] != "closed_loop" or done >= limit:
+            continue
+        folder = out / f"{spec['shoe']}-{spec['combo']}-seed{spec['seed']}"
+        if not (folder / "pair-000").is_dir():
+            again = pack_trial(spec, record=folder)
+            done += 1
+            if again.get("failure") != result.get("failure"):  # a pair is repeatable; say so if one was not
+                result["frames_differ"] = f"the recorded re-run ended otherwise: {again.get('failure')}"
+        pictures = sorted((folder / "pair-000").glob("perceive-*.png"))
+        if not pictures:
+            continue
+        misreads = result.get("misreads") or []
+        first = misreads[0]["perception"] if misreads else len(pictures)
+        picture = pictures[min(first, len(pictures)) - 1]
+        result["frames"] = str(picture.relative_to(out.parent))
+    return done

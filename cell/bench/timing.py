@@ -15,7 +15,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from behaviours.decisions import Step
-from behaviours.perceive import CameraPerception, FramePerceiver, FrameReader, PerceptionSource
+from behaviours.perceive import CameraPerception, FramePerceiver, FrameReader, PerceptionSource, expect_pair
 from behaviours.world_model import PackParams
 from cell.bench.stats import mean, percentile
 from cell.runtime.contracts import RunningSkill, SkillRunner
@@ -26,6 +26,7 @@ from skills.plan import MotionPlan
 
 if TYPE_CHECKING:
     from cell.station import ZenohStation
+    from perception.prior import ShoePrior
 
 CAPTURE = "capture (camera/capture over zenoh)"
 PERCEPTION = "perception (detect + keypoints + box)"
@@ -75,6 +76,9 @@ class _TimedPerceiver:
             return self.perceiver.perceive(frame)
         finally:
             self.timer.time(PERCEPTION, t0)
+
+    def expect_pair(self, prior: ShoePrior | None) -> None:
+        expect_pair(self.perceiver, prior)
 
 
 class _TimedSource:

@@ -79,6 +79,8 @@ def _run(args: argparse.Namespace) -> int:
         rows = report.packing_rows(records)
         report.plot_packing(rows, args.out / "packing.png")
         summary["packing"] = rows
+        if perception == "keypointnet":  # the failed pairs again, recorded: the frames where they went wrong
+            suites.record_failures(records, args.out / "failed")
         causes = cause_table(r["result"] for r in records if r["spec"]["mode"] == "closed_loop")
         summary["packing_failure_causes"] = causes
         sections.append(f"## Packing success (simulation, perception {perception}) vs the paper\n\n" + _packing_goal(rows) + "\n\n"

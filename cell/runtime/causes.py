@@ -4,8 +4,11 @@ A pair's summary (cell/runtime/pairs.py) says how it ended in words: the tree's 
 perception problems it met, the simulator's checks. :func:`failure_cause` reads them in a fixed order,
 most specific first, and names one cause from :data:`CAUSES`; anything it does not recognise is
 ``other``, with the text kept as the example, so a new way of failing shows up instead of hiding.
-It reads only the summary's ``success`` and ``failure`` (what the production log keeps of a cycle too):
-no ground truth beyond the simulator's end-of-pair checks.
+It reads the summary's ``success`` and ``failure`` (what the production log keeps of a cycle too),
+and on the bench its ``misreads`` (cell/bench/audit.py): perceptions that looked usable and were not,
+against the simulator's truth. A pair that ended for a reason perception did not report (a goal
+missed, a box state, a false confirmation) and had such a misread is put down to its first one,
+``misread_<kind>``: that is where it went wrong, and the skills only carried it on.
 """
 
 from __future__ import annotations
@@ -21,6 +24,12 @@ CAUSES: dict[str, str] = {
     "out_of_view": "a shoe partly out of the camera's view",
     "above_rim": "a shoe in the box read above its rim",
     "perception_other": "perception unusable for another reason",
+    "misread_count": "perception looked usable but counted the shoes wrong (bench: against the truth)",
+    "misread_where": "a shoe read in the box that is not, or out of it (bench: against the truth)",
+    "misread_state": "a shoe's state read wrong and acted on (bench: against the truth)",
+    "misread_side": "a shoe's visible side read wrong and acted on (bench: against the truth)",
+    "misread_pose": "a shoe's position or heading read off, toe and heel swapped included (bench: against the truth)",
+    "misread_size": "a shoe's W or H read over 20 mm off (bench: against the truth)",
     "goal_missed": "a skill ran but did not achieve its goal within its retries",
     "planner_refused": "a planner refused every way to do the next step",
     "box_state": "a shoe in the box in a state no skill can change",
@@ -47,6 +56,9 @@ def failure_cause(summary: dict[str, Any]) -> str | None:
         return "confirmed_wrongly"
     if text.startswith("perception failed") or text.startswith("expected a pair of shoes"):
         return _perception_cause(failure)
+    misreads = summary.get("misreads") or []
+    if misreads:
+        return f"misread_{misreads[0]['kind']}"
     if "did not achieve its goal" in text:
         return "goal_missed"
     if "cannot be reoriented" in text or "needs a hand" in text:
@@ -85,9 +97,17 @@ def cause_table(summaries: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     for cause, n in counts.most_common():
         assert cause is not None
         example = next(s for c, s in failed if c == cause)
-        rows.append({"cause": cause, "meaning": CAUSES[cause], "pairs": n, "share": n / total,
-                     "example": f"{example.get('shoe')} {example.get('combo')} seed {example.get('seed')}: "
-                                f"{example.get('failure')}"})
+        misreads = example.get("misreads") or []
+        said = f"{example.get('failure')}"
+        if cause.startswith("misread_"):
+            said = f"perception {misreads[0]['perception']}: {misreads[0]['detail']}; then: {said}"
+        row = {"cause": cause, "meaning": CAUSES[cause], "pairs": n, "share": n / total,
+               "example": f"{example.get('shoe')} {example.get('combo')} seed {example.get('seed')}: {said}"}
+        if example.get("frames"):
+            row["frames"] = example["frames"]
+            if example.get("frames_differ"):
+                row["frames_differ"] = example["frames_differ"]
+        rows.append(row)
     return rows
 
 
@@ -97,5 +117,7 @@ def cause_markdown(rows: list[dict[str, Any]]) -> str:
     lines = ["| cause | pairs | share of failures | meaning | example |", "|---|---|---|---|---|"]
     for r in rows:
         example = str(r["example"]).replace("|", "/")
+        if r.get("frames"):
+            example += f" ([frames]({r['frames']}){'; ' + r['frames_differ'] if r.get('frames_differ') else ''})"
         lines.append(f"| {r['cause']} | {r['pairs']} | {100 * r['share']:.0f}% | {r['meaning']} | {example} |")
     return "\n".join(lines)

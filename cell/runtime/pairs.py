@@ -18,11 +18,13 @@ import numpy as np
 import py_trees
 
 from behaviours import decisions
-from behaviours.perceive import PerceptionSource
+from behaviours.perceive import PerceptionSource, expect_pair
 from behaviours.world_model import PackParams, PackProgress, StepRecord, install_services
 from cell.runtime.contracts import RunningSkill, SkillRunner, Station
+from domain.catalogue.loader import ShoeModel, load_shoe
 from domain.perceived import Perception
 from hal.interfaces import DeviceError
+from perception.prior import ShoePrior
 from skills.plan import MotionPlan
 from skills.registry import SKILLS
 from skills.results import MotionInterrupted
@@ -120,6 +122,7 @@ def pack_pair(station: Station, spec: TreeSpec, combo: str, seed: int, quiet: bo
         combo = pick_combo(station, combo, seed)
         control.reset(combo, seed)
     py_trees.blackboard.Blackboard.clear()
+    _expect_pair(station.perception, spec)
     work = _PairWork(station.skills, station.perception, hooks.planned)
     progress: PackProgress = install_services(params=spec.params, perception_source=work.perception,
                                               skills=work.skills, health=station.health)
@@ -214,6 +217,24 @@ def _not_started(spec: TreeSpec, combo: str, seed: int, reason: str, wall_s: flo
     return {"success": False, "combo": combo, "shoe": spec.shoe_type, "seed": seed, "tree": str(spec.path),
             "toppling_count": 0, "retries": 0, "robot_time_s": 0.0, "wall_time_s": round(wall_s, 3), "steps": [],
             "failure": f"interrupted: {reason}", "final": None, "interrupted": reason, "started": False}
+
+
+def shoe_file_for(spec: TreeSpec) -> ShoeModel | None:
+    """The shoe type a tree packs: the catalogue's of its ``shoe_type``, else a shoe file of that name
+    beside the tree file (a type added as data keeps its files together, docs/new-shoe-type.md), else None."""
+    for where in (spec.shoe_type, spec.path.parent / f"{spec.shoe_type}.yaml"):
+        try:
+            return load_shoe(where)
+        except (KeyError, FileNotFoundError, ValueError):
+            continue
+    return None
+
+
+def _expect_pair(source: PerceptionSource, spec: TreeSpec) -> None:
+    """Tell a perception source that can use it that a pair of the tree's type starts (perception.prior,
+    perception.split); a type whose shoe file is not found is perceived without its prior."""
+    model = shoe_file_for(spec)
+    expect_pair(source, None if model is None else ShoePrior.from_model(model))
 
 
 class _PairWork:

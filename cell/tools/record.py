@@ -25,7 +25,7 @@ import numpy as np
 import py_trees
 from numpy.typing import NDArray
 
-from behaviours.perceive import FrameReader, PerceptionSource
+from behaviours.perceive import FrameReader, PerceptionSource, expect_pair
 from cell.runtime.observers import PairObserver
 from cell.tools.pair_replay import PairRecording, TreeSnapshot, write_replay
 from domain.perceived import Perception
@@ -34,6 +34,7 @@ from trees.render import svg_tree
 
 if TYPE_CHECKING:
     from hal.sim.world import CellWorld
+    from perception.prior import ShoePrior
 
 KEYPOINT_COLOURS = ((230, 40, 40), (40, 90, 230), (240, 210, 30), (220, 40, 220), (30, 210, 230))
 BOX_COLOUR = (40, 200, 60)
@@ -163,6 +164,9 @@ class RecordingPerception:
             frame = self.camera.read(timeout=self.capture_timeout_s)
         self.recorder.frame(frame, perception, self.world_T_camera)
         return perception
+
+    def expect_pair(self, prior: ShoePrior | None) -> None:
+        expect_pair(self.source, prior)
 
 
 class FrameTee:

@@ -87,7 +87,8 @@ def box_to_json(box: PerceivedBox) -> dict[str, Any]:
 
 def perception_to_json(perception: Perception) -> dict[str, Any]:
     """Everything the planner reads of a perception (base frame, metres), JSON-ready."""
-    return {"ok": perception.ok, "problems": list(perception.problems), "table_z": perception.table_z,
+    return {"ok": perception.ok, "problems": list(perception.problems), "notes": list(perception.notes),
+            "table_z": perception.table_z,
             "stamp": perception.stamp, "timings_ms": dict(perception.timings_ms),
             "shoes": [shoe_to_json(s) for s in perception.shoes],
             "shoes_in_box": [shoe_to_json(s) for s in perception.shoes_in_box],

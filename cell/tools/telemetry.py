@@ -78,7 +78,7 @@ def overlay_header(perception: Perception, shape: tuple[int, ...], seq: int) -> 
              for where, group in (("table", perception.shoes), ("box", perception.shoes_in_box)) for shoe in group]
     return {"schema": OVERLAY_SCHEMA, "format": "jpeg", "width": int(shape[1]), "height": int(shape[0]),
             "shoes": shoes, "box": perception.box is not None, "problems": list(perception.problems),
-            "seq": seq, "stamp": time.time()}
+            "notes": list(perception.notes), "seq": seq, "stamp": time.time()}
 
 
 class CellTelemetry(PairObserver):

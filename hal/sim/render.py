@@ -255,8 +255,43 @@ def rest_on_table(shoe: ShoeInScene, table_z: float) -> ShoeInScene:
     return dataclasses.replace(shoe, pose=ShoePose.from_matrix(pos, rot))
 
 
-def box_facets(snapshot: SceneSnapshot, rng: np.random.Generator) -> list[_Facet]:
-    """Rim, inner walls and floor of the open box (only faces a camera above can see)."""
+@dataclass(frozen=True)
+class Look:
+    """How a station looks apart from its shoes: table colour and texture, box colour, lighting.
+
+    A real station looks the same all through a run (one table, one box stock, one lamp), so the
+    simulated station draws its look once (:meth:`Renderer.__init__` with ``look="station"``); only
+    the sensor's noise changes from frame to frame. Training scenes draw a new look per frame
+    (``look="frame"``), so the network sees many stations.
+    """
+
+    table_rgb: tuple[float, float, float]
+    texture: int
+    box_rgb: tuple[float, float, float]
+    gain: float
+    tint: tuple[float, float, float]
+    gradient: tuple[float, float]
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator, textures: int) -> Look:
+        table = (rng.uniform(90, 200), rng.uniform(90, 190), rng.uniform(80, 180))
+        texture = int(rng.integers(textures))
+        box = (175 + rng.uniform(-25, 25), 140 + rng.uniform(-20, 20), 95 + rng.uniform(-20, 20))
+        gain = rng.uniform(0.75, 1.2)
+        tint = rng.uniform(0.92, 1.08, 3)
+        gx, gy = rng.uniform(-0.15, 0.15, 2)
+        return cls(table, texture, box, float(gain), (float(tint[0]), float(tint[1]), float(tint[2])),
+                   (float(gx), float(gy)))
+
+
+PLAIN_LOOK = Look((150.0, 140.0, 125.0), 0, (175.0, 140.0, 95.0), 1.0, (1.0, 1.0, 1.0), (0.0, 0.0))
+"""The look of ``noise=False`` frames (tests): mid-grey table, no lighting variation."""
+
+LOOKS = ("frame", "station")
+
+
+def box_facets(snapshot: SceneSnapshot, base: tuple[float, float, float]) -> list[_Facet]:
+    """Rim, inner walls and floor of the open box (only faces a camera above can see), in colour ``base``."""
     box = snapshot.box
     c = np.array(box.center, dtype=float)
     length, width, height = box.size
@@ -267,7 +302,6 @@ def box_facets(snapshot: SceneSnapshot, rng: np.random.Generator) -> list[_Facet
         return c + ex * x + ey * y + ez * z
 
     hl, hw = length / 2, width / 2
-    base = (175 + rng.uniform(-25, 25), 140 + rng.uniform(-20, 20), 95 + rng.uniform(-20, 20))
     inner = _scale(base, 0.75)
     floor_z = 0.003
     facets = [_Facet(np.array([pt(-hl, -hw, floor_z), pt(hl, -hw, floor_z), pt(hl, hw, floor_z),
@@ -302,15 +336,19 @@ class Overlay(Protocol):
 class Renderer:
     """Draws :class:`SceneSnapshot` values as the D415 above the table would see them.
 
-    ``seed`` drives texture, lighting and noise (each call draws new noise from the same stream);
-    ``noise=False`` gives clean images and exact depth (for tests). ``shoes``: the models of the types it
+    ``seed`` drives the look (:class:`Look`) and the noise (each call draws new noise from the same
+    stream); ``look="station"`` draws the look once, as a station looks all through a run,
+    ``look="frame"`` a new one per frame (training scenes). ``noise=False`` gives clean images and
+    exact depth in :data:`PLAIN_LOOK` (for tests). ``shoes``: the models of the types it
     may draw that are not catalogue files of their name (a type loaded from its own file); any other type
     is looked up in the catalogue by name when first drawn (:meth:`appearance_of`).
     """
 
     def __init__(self, intrinsics: CameraIntrinsics = D415_COLOR_640x480,
                  world_T_camera: NDArray[np.float64] | None = None, seed: int = 0, noise: bool = True,
-                 shoes: Iterable[ShoeModel] = ()) -> None:
+                 shoes: Iterable[ShoeModel] = (), look: str = "frame") -> None:
+        if look not in LOOKS:
+            raise ValueError(f"look {look!r}: expected one of {', '.join(LOOKS)}")
         self._appearances: dict[str, ShoeAppearance] = {m.name: m.appearance for m in shoes}
         self.intrinsics = intrinsics
         self.world_T_camera = default_camera_pose() if world_T_camera is None else np.asarray(world_T_camera, float)
@@ -323,6 +361,8 @@ class Renderer:
         self._cam_t = self.world_T_camera[:3, 3]
         self._table_cache: dict[float, NDArray[np.float64]] = {}
         self._textures = [self._make_texture(i) for i in range(4)]
+        self.look: Look | None = Look.draw(self._rng, len(self._textures)) if look == "station" and noise else None
+        """The station's look when drawn once (``look="station"``), else None (a new one per frame)."""
         # noise banks, drawn once: per frame a random bank entry is shifted by a random offset
         bank_rng = np.random.default_rng(seed + 7919)
         self._color_noise = bank_rng.normal(0, 1, (2, intrinsics.height, intrinsics.width, 3)).astype(np.float32)
@@ -403,15 +443,13 @@ class Renderer:
         rng = self._rng
         zbuf = self.table_depth(snapshot.table_z).copy()
         owner = np.zeros((k.height, k.width), np.int16)
-        base = np.array([rng.uniform(90, 200), rng.uniform(90, 190), rng.uniform(80, 180)]) if self.noise \
-            else np.array([150.0, 140.0, 125.0])
-        tex = self._textures[int(rng.integers(len(self._textures)))] if self.noise else self._textures[0]
+        look = PLAIN_LOOK if not self.noise else self.look or Look.draw(rng, len(self._textures))
         color = np.empty((k.height, k.width, 3), np.float32)
-        color[:] = base.astype(np.float32)
-        color += (tex * (12.0 if self.noise else 6.0))[..., None]
+        color[:] = np.array(look.table_rgb, np.float32)
+        color += (self._textures[look.texture] * (12.0 if self.noise else 6.0))[..., None]
 
         shoes = [rest_on_table(s, snapshot.table_z) for s in snapshot.shoes]
-        facets = box_facets(snapshot, rng)
+        facets = box_facets(snapshot, look.box_rgb)
         for i, shoe in enumerate(shoes):
             facets.extend(shoe_facets(shoe, i + 1, self.appearance_of(shoe.shoe_type)))
         for f in facets:
@@ -420,13 +458,11 @@ class Renderer:
             overlay.draw(self, color, zbuf)
 
         if self.noise:
-            gain = rng.uniform(0.75, 1.2)
-            tint = rng.uniform(0.92, 1.08, 3)
             yy = np.linspace(-1, 1, k.height)[:, None]
             xx = np.linspace(-1, 1, k.width)[None, :]
-            gx, gy = rng.uniform(-0.15, 0.15, 2)
+            gx, gy = look.gradient
             shading = (1.0 + gx * xx + gy * yy - 0.12 * (xx ** 2 + yy ** 2)).astype(np.float32)
-            color *= (gain * shading)[..., None] * tint.astype(np.float32)
+            color *= (look.gain * shading)[..., None] * np.array(look.tint, np.float32)
             color += 3.0 * self._noise(self._color_noise, rng)
         color_u8 = np.clip(color, 0, 255).astype(np.uint8)
         depth_mm = self._depth_image(zbuf, rng)

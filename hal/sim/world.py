@@ -246,7 +246,7 @@ class CellWorld:
             from hal.sim.render import Renderer as SceneRenderer
 
             self._scene_renderer = SceneRenderer(world_T_camera=self.camera_pose, seed=self._seed,
-                                                 shoes=(self.shoe_model,))
+                                                 shoes=(self.shoe_model,), look="station")
             self._renderer = self._scene_renderer.render
         if self.flange_attachment is None:
             return self._renderer(self.snapshot())

@@ -23,7 +23,10 @@ from perception.geometry import classify_state, grasp_yaw, section_size, shoe_po
 def test_state_rule(conf: tuple[float, ...], state: ShoeState, side: VisibleSide | None) -> None:
     got_state, got_side, visible = classify_state(conf, threshold=0.5)
     assert (got_state, got_side) == (state, side)
-    assert visible == tuple(c >= 0.5 for c in conf)
+    seen = [c >= 0.5 for c in conf]
+    if state is ShoeState.SIDE:
+        seen[2] = True  # on its side the collar faces across, in view, however faint its map
+    assert visible == tuple(seen)
 
 
 def test_threshold_moves_the_decision() -> None:

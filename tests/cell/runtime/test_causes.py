@@ -57,3 +57,16 @@ def test_the_table_counts_failures_by_cause_with_an_example_each() -> None:
     table = cause_markdown(rows)
     assert "| goal_missed | 2 | 67% |" in table and "| box_not_found | 1 | 33% |" in table
     assert cause_markdown([]) == "No pair failed."
+
+
+def test_a_silent_misread_names_the_cause_of_a_pair_that_failed_later() -> None:
+    misread = {"perception": 2, "kind": "side", "detail": "shoe at pixels (1, 2, 3, 4) read outside up, it is inside up"}
+    box_state = "the box holds side-inside, side-inside: a shoe in the box cannot be reoriented; it needs a hand"
+    summary = _failed(box_state, misreads=[misread], frames="failed/x/pair-000/perceive-02.png")
+    assert failure_cause(summary) == "misread_side" and "misread_side" in CAUSES
+    # a failure perception reported itself keeps its own cause: the tree knew
+    assert failure_cause(_failed("perception failed 3 times in a row: box not found", misreads=[misread])) \
+        == "box_not_found"
+    row = cause_table([summary])[0]
+    assert "perception 2: shoe at pixels (1, 2, 3, 4) read outside up" in row["example"]
+    assert "([frames](failed/x/pair-000/perceive-02.png))" in cause_markdown([row])

@@ -175,3 +175,27 @@ def test_every_appearance_key_changes_the_drawing(tmp_path: Path, old: str, new:
     changed = any(not np.array_equal(_drawn(variant, "variant", state), _drawn([], "sports", state))
                   for state in (ShoeState.TOP, ShoeState.SIDE, ShoeState.BOTTOM))
     assert changed, f"{old!r} -> {new!r} drew the same pixels"
+
+
+def _table_and_box_colours(color: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean colour of a table patch (top left corner) and of the box floor's centre, RGB."""
+    r = Renderer(noise=False)
+    cx, cy = r.project(np.array([[DEFAULT_BOX_CENTER[0], DEFAULT_BOX_CENTER[1], 0.0]]))[0].astype(int)
+    return color[5:45, 5:45].reshape(-1, 3).mean(axis=0), color[cy - 5:cy + 5, cx - 5:cx + 5].reshape(-1, 3).mean(axis=0)
+
+
+def test_a_station_looks_the_same_all_through_a_run_and_training_scenes_do_not() -> None:
+    scene = _scene(ShoeState.TOP, None)
+    station = Renderer(seed=4, look="station")
+    first, again = (_table_and_box_colours(station.render(scene)[0]) for _ in range(2))
+    for a, b in zip(first, again, strict=True):
+        assert np.abs(a - b).max() < 4.0  # only the sensor's noise differs
+    training = Renderer(seed=4, look="frame")
+    looks = [_table_and_box_colours(training.render(scene)[0]) for _ in range(4)]
+    assert max(np.abs(looks[0][0] - other[0]).max() for other in looks[1:]) > 10.0  # a new table per frame
+    assert Renderer(seed=5, look="station").look != station.look  # another station, another look
+
+
+def test_an_unknown_look_is_refused() -> None:
+    with pytest.raises(ValueError, match="look 'daily'"):
+        Renderer(look="daily")
