@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from hal.messages import CameraIntrinsics, RgbdFrame
 from perception.box import box_corners, box_from_rim_corners
+from perception.box_fit import fit_known_box
 from perception.deproject import intersect_plane_z, project
 
 
@@ -112,6 +113,8 @@ class Detections:
     shoes: list[ShoeDetection] = field(default_factory=list)
     box: BoxDetection | None = None
     problems: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    """What detection decided beyond the frame (the box fitted by its known size)."""
 
 
 class Detector(Protocol):
@@ -147,6 +150,11 @@ class DepthDetector:
     """Wider than a box wall looks from above (rim and inner face: 5.5 cm at the far side of the default
     box and camera), narrower than any shoe lies (7 cm and more across)."""
     expected_shoes: int = 2
+    box_size: tuple[float, float, float] | None = None
+    """The box's inner (length, width, height) and ``box_wall`` when the station knows which box it packs
+    into (perception.prior): a rim whose traced outline is no box is then fitted by that size
+    (perception.box_fit), as when a shoe as high as the rim leans on it."""
+    box_wall: float = 0.004
     pair_balance: float = 0.3
     """Least share of the box's one blob on each side of its centre line for it to be both shoes when
     no shoe is left on the table (a packed pair: 0.36-0.50 on packing frames; one shoe at its
@@ -252,7 +260,11 @@ class DepthDetector:
                 if hull is not None and self._box_shaped(hull, ring, rim):
                     break
             else:
-                continue
+                hull = self._known_box(comp & at_rim, rim, x0, y0)
+                if hull is None:
+                    continue
+                out.notes.append("box outline traced through something as high as its rim: fitted by the "
+                                 "box's known size")
             leaning = _outside(thick, hull)
             hull = hull + np.array([x0, y0], np.int32)
             x, y, w, hh = cv2.boundingRect(hull)
@@ -264,6 +276,22 @@ class DepthDetector:
             full[y0:y1, x0:x1] = leaning
             return i, full
         return -1, None
+
+    def _known_box(self, at_rim: NDArray[np.bool_], rim: float, x0: int, y0: int) -> NDArray[np.int32] | None:
+        """The outline (window pixels) of the box of the known size that the rim's pixels outline, or None."""
+        if self.box_size is None:
+            return None
+        ys, xs = np.nonzero(at_rim)
+        if len(xs) < 50:
+            return None
+        px = np.column_stack([xs + x0, ys + y0]).astype(float)
+        xy = intersect_plane_z(px, self.table_z + rim, self.intrinsics, self.world_T_camera)[:, :2]
+        fitted = fit_known_box(xy, self.box_size[0], self.box_size[1], self.box_wall)
+        if fitted is None:
+            return None
+        corners = np.column_stack([fitted[0], np.full(4, self.table_z + rim)])
+        pixels = project(corners, self.intrinsics, self.world_T_camera)[0]
+        return np.asarray(np.round(pixels - np.array([x0, y0])), np.int32).reshape(-1, 1, 2)
 
     def _box_shaped(self, hull: NDArray[np.int32], ring: NDArray[np.uint8], rim: float) -> bool:
         """Big, rectangular and hollow enough for the open box."""

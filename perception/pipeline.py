@@ -156,6 +156,7 @@ class Perceiver:
         t1 = time.perf_counter()
         det = self.detector.detect(frame, heights)
         problems.extend(det.problems)
+        notes.extend(det.notes)
         detected = det.shoes
         if self.footprints is not None:
             min_pixels = int(MIN_PART_M2 * self._px_per_m(0.06) ** 2)
@@ -223,6 +224,10 @@ class Perceiver:
         does not hold) and the footprints of its shoes from frame to frame (perception.split)."""
         self.prior = prior
         self.footprints = FootprintMemory(self.expected_shoes)
+        if isinstance(self.detector, DepthDetector):
+            self.detector.box_size = None if prior is None else prior.box_size
+            if prior is not None:
+                self.detector.box_wall = prior.box_wall
 
     def _shoe(self, det: ShoeDetection, kp_px: NDArray[np.float64], conf: NDArray[np.float64],
               heights: NDArray[np.float64], surface: NDArray[np.float64],

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from domain.catalogue.loader import ShoeModel
+from domain.catalogue.loader import ShoeModel, load_box
 from domain.scene import ShoeState, VisibleSide
 from perception.geometry import TOPLINE, classify_state
 
@@ -48,12 +48,16 @@ class ShoePrior:
     height: float
     """Section height (sole to collar), top state."""
     stable_states: frozenset[ShoeState]
+    box_size: tuple[float, float, float] | None = None
+    """Inner (length, width, height) of the type's box (its ``default_box``), None if not known."""
+    box_wall: float = 0.004
 
     @classmethod
     def from_model(cls, model: ShoeModel) -> ShoePrior:
         size = model.size
+        box = load_box(model.default_box)
         return cls(model.name, size.length, size.width, size.height,
-                   frozenset(ShoeState(s) for s in model.stable_states))
+                   frozenset(ShoeState(s) for s in model.stable_states), box.size, box.wall)
 
     def section(self, state: ShoeState) -> tuple[float, float]:
         """(W across, H up) of the section as a shoe in ``state`` lies: on its side, its height lies across."""

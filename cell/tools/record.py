@@ -50,7 +50,8 @@ def project(points: NDArray[np.float64], intrinsics: CameraIntrinsics,
 
 
 def draw_perception(frame: RgbdFrame, perception: Perception, world_T_camera: NDArray[np.float64]) -> NDArray[np.uint8]:
-    """The frame's colour image (RGB) with the perceived keypoints, states and box keypoints drawn."""
+    """The frame's colour image (RGB) with the perceived keypoints, states and box keypoints drawn, the
+    first problems at the top (red) and the first notes at the bottom (yellow)."""
     image = np.ascontiguousarray(frame.color.copy())
     for shoe in (*perception.shoes, *perception.shoes_in_box):
         px = project(shoe.keypoints, frame.intrinsics, world_T_camera)
@@ -68,6 +69,10 @@ def draw_perception(frame: RgbdFrame, perception: Perception, world_T_camera: ND
             cv2.putText(image, name, (int(u) + 6, int(v) - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.4, BOX_COLOUR, 1)
     for i, problem in enumerate(perception.problems[:4]):
         cv2.putText(image, problem[:90], (6, 16 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 80, 80), 1)
+    notes = perception.notes[:4]  # what perception decided beyond the frame, at the bottom
+    for i, note in enumerate(notes):
+        y = image.shape[0] - 8 - 16 * (len(notes) - 1 - i)
+        cv2.putText(image, note[:100], (6, y), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (255, 220, 90), 1, cv2.LINE_AA)
     return image
 
 
