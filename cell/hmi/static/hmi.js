@@ -161,6 +161,7 @@ const HMI = (() => {
       const lines = h.shoes.map((s) => `${s.where}: ${s.state}${s.side ? ` (${s.side} side up)` : ""}`);
       if (!h.box) lines.push("box: not found");
       for (const p of h.problems) lines.push(`problem: ${p}`);
+      for (const n of h.notes ?? []) lines.push(`note: ${n}`);  // what perception decided beyond the frame
       $("shoes").replaceChildren(...lines.map((t) => el("li", t)));
     }
 
