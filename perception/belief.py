@@ -40,7 +40,7 @@ from perception.geometry import HEEL, INSIDE, OUTSIDE, TOE, TOPLINE
 FLANK_EVIDENCE = 1.5
 """Log-odds of "left" that a top or bottom shoe's side keypoints give at their usual separation
 (:data:`FLANK_SEPARATION`): they sit on opposite flanks, so which is where is the handedness. On a
-type with a faint side cue they are sometimes swapped (6 of 36 top shoes on seeds 9000-9004, all at
+type with a faint side cue they are sometimes swapped (6 of 37 top shoes on seeds 9000-9004, all at
 separations 0.21-0.29), so one such frame outweighs a faint side cue but not a clear one."""
 
 FLANK_SEPARATION = 0.35

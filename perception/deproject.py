@@ -7,6 +7,7 @@ reports), so a pixel (u, v) with depth d is ``d * ((u - cx) / fx, (v - cy) / fy,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,6 +51,14 @@ def intersect_plane_z(pixels: NDArray[np.float64], z: float | NDArray[np.float64
         t = (np.asarray(z, float) - origin[2]) / rays_w[:, 2]
     points: NDArray[np.float64] = origin + rays_w * t.reshape(-1, 1)
     return points
+
+
+def pixels_per_metre(intrinsics: CameraIntrinsics, world_T_camera: NDArray[np.float64], table_z: float,
+                     height: float) -> float:
+    """Image pixels per metre on a horizontal plane ``height`` above the table (pinhole camera looking
+    down; the camera's height above it at least 5 cm)."""
+    dist = float(world_T_camera[2, 3]) - table_z - height
+    return math.sqrt(intrinsics.fx * intrinsics.fy) / max(dist, 0.05)
 
 
 @dataclass

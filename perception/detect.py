@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from hal.messages import CameraIntrinsics, RgbdFrame
 from perception.box import box_corners, box_from_rim_corners
 from perception.box_fit import fit_known_box
-from perception.deproject import intersect_plane_z, project
+from perception.deproject import intersect_plane_z, pixels_per_metre, project
 
 
 def decode_heatmaps(heat: NDArray[np.float32]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -55,7 +55,7 @@ def mask_in_bbox(heights: NDArray[np.float64], bbox: tuple[float, float, float, 
     if x1 <= x0 or y1 <= y0:
         return out
     sub = (np.nan_to_num(heights[y0:y1, x0:x1], nan=0.0) > min_height).astype(np.uint8)
-    out[y0:y1, x0:x1] = _largest(cv2.morphologyEx(sub, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0)
+    out[y0:y1, x0:x1] = largest_component(cv2.morphologyEx(sub, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0)
     return out
 
 
@@ -161,9 +161,7 @@ class DepthDetector:
     trisection point: a quarter, at most 0.47, so the balance alone would not do)."""
 
     def _px_per_m2(self, height: float) -> float:
-        dist = float(self.world_T_camera[2, 3] - self.table_z - height)
-        k = self.intrinsics
-        return k.fx * k.fy / max(dist, 0.05) ** 2
+        return pixels_per_metre(self.intrinsics, self.world_T_camera, self.table_z, height) ** 2
 
     def detect(self, frame: RgbdFrame, heights: NDArray[np.float64]) -> Detections:
         out = Detections()
@@ -321,7 +319,7 @@ class DepthDetector:
         for keep in (side, ~side):
             part = np.zeros(blob.shape, bool)
             part[ys[keep], xs[keep]] = True
-            parts.append(_largest(part))
+            parts.append(largest_component(part))
         return parts
 
     def _rim_corners(self, box: BoxDetection) -> NDArray[np.float64]:
@@ -379,7 +377,7 @@ def _ring_hull(ring: NDArray[np.uint8]) -> NDArray[np.int32] | None:
     return np.asarray(cv2.convexHull(np.column_stack([xs, ys]).astype(np.int32)), dtype=np.int32)
 
 
-def _largest(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+def largest_component(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """The largest 8-connected blob of a mask (the mask itself if it has one blob or none)."""
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     if n <= 2:

@@ -54,7 +54,7 @@ def classify_state(confidence: NDArray[np.float64] | tuple[float, ...],
     (that is what makes the state bottom), and on its side the collar faces across, in view. Its
     map's peak is where the collar is even when faint: the flank it lies on was right for all 641
     side shoes of the camera's packing frames (seeds 9000-9004), and the skills need it to tell
-    where the upper is (45 placements were refused on seeds 9100-9109 for a topline below threshold).
+    where the upper is (55 placements were refused on seeds 9100-9109 for a topline below threshold).
     """
     conf = np.asarray(confidence, float).reshape(-1)
     if conf.shape != (len(KEYPOINT_NAMES),):

@@ -10,7 +10,6 @@ exception reaches the caller.
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from domain.scene import default_camera_pose
 from hal.messages import CameraIntrinsics, D415_COLOR_640x480, RgbdFrame
 from perception.box import box_from_rim_corners
 from perception.crop import CROP_SIZE, apply_matrix, invert_matrix, shoe_crop_matrix, warp
-from perception.deproject import HeightMapper, intersect_plane_z
+from perception.deproject import HeightMapper, intersect_plane_z, pixels_per_metre
 from perception.detect import BoxDetection, DepthDetector, Detector, ShoeDetection, decode_heatmaps
 from perception.geometry import (
     HEEL,
@@ -103,7 +102,7 @@ class Perceiver:
     def __init__(self, weights: str | Path | None = None, intrinsics: CameraIntrinsics = D415_COLOR_640x480,
                  world_T_camera: NDArray[np.float64] | None = None, table_z: float = 0.0,
                  threshold: float | list[float] | None = None, expected_shoes: int = 2, detector: Detector | None = None,
-                 box_wall: float = 0.004, model: KeypointModel | None = None, prior: ShoePrior | None = None) -> None:
+                 box_wall: float = 0.004, model: KeypointModel | None = None) -> None:
         self.intrinsics = intrinsics
         self.world_T_camera = default_camera_pose() if world_T_camera is None else np.asarray(world_T_camera, float)
         self.table_z = table_z
@@ -111,7 +110,7 @@ class Perceiver:
         self.box_wall = box_wall
         self.model = model or KeypointModel(weights)
         self.threshold = self.model.threshold if threshold is None else threshold
-        self.prior: ShoePrior | None = prior
+        self.prior: ShoePrior | None = None
         """The type being packed (:meth:`expect_pair`), or None."""
         self.footprints: FootprintMemory | None = None
         """The pair's shoes' last footprints once :meth:`expect_pair` was called; before, each frame is
@@ -200,9 +199,7 @@ class Perceiver:
                           tuple(notes))
 
     def _px_per_m(self, height: float) -> float:
-        """Image pixels per metre on a horizontal plane ``height`` above the table (pinhole, camera looking down)."""
-        dist = float(self.world_T_camera[2, 3]) - self.table_z - height
-        return math.sqrt(self.intrinsics.fx * self.intrinsics.fy) / max(dist, 0.05)
+        return pixels_per_metre(self.intrinsics, self.world_T_camera, self.table_z, height)
 
     def _box(self, det: BoxDetection | None, problems: list[str]) -> PerceivedBox | None:
         if det is None:
@@ -250,7 +247,7 @@ class Perceiver:
             problems.append(f"{where}: no depth on the shoe; no pose given")
             return None
         if prior is not None and visible[TOE] != visible[HEEL]:
-            completed = complete_ends(kp_px, visible, det.mask, prior.length * self._px_per_m(fallback), TOE, HEEL)
+            completed = complete_ends(kp_px, visible, det.mask, prior.length * self._px_per_m(fallback))
             if completed is not None:
                 kp_px, note = completed
                 visible = tuple(True if i in (TOE, HEEL) else v for i, v in enumerate(visible))

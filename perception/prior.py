@@ -8,7 +8,7 @@ pipeline uses it in three places, each saying so in the perception's ``notes``:
 - a state the type cannot rest in (read sole up, for a type with no bottom state) is decided again with the keypoint
   that made it seen (:func:`allowed_state`);
 - a shoe with only one of toe and heel found gets the other one a nominal length away along the
-  shoe's axis (:func:`complete_ends`): on the camera's packing frames (seeds 9000-9004) 35 of 44
+  shoe's axis (:func:`complete_ends`): on the camera's packing frames (seeds 9000-9004) 36 of 44
   "toe or heel not found" had one of them clearly found, most on half of a packed pair;
 - W or H on the table more than :data:`SIZE_TOLERANCE_M` from the section as the shoe lies falls
   back to it (:meth:`ShoePrior.section`): a side shoe's depth edge artefacts read H 3-4 cm high and
@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from domain.catalogue.loader import ShoeModel, load_box
 from domain.scene import ShoeState, VisibleSide
-from perception.geometry import TOPLINE, classify_state
+from perception.geometry import HEEL, TOE, TOPLINE, classify_state
 
 SIZE_TOLERANCE_M = 0.015
 """How far W or H of a shoe on the table may read from its section before the section is used
@@ -82,16 +82,16 @@ def allowed_state(confidence: NDArray[np.float64], threshold: float | Sequence[f
 
 
 def complete_ends(kp_px: NDArray[np.float64], visible: tuple[bool, ...], mask: NDArray[np.bool_],
-                  length_px: float, toe: int, heel: int) -> tuple[NDArray[np.float64], str] | None:
+                  length_px: float) -> tuple[NDArray[np.float64], str] | None:
     """The keypoints with a missing toe or heel put a nominal length from the found one, or None.
 
     ``length_px``: the type's toe-heel length in pixels at the shoe. The missing end lies along the
     blob's principal axis, on the side of its centroid; the network's own weak peak is kept when it
     lies within :data:`END_SEARCH` of that place. Returns the keypoints and what was done (a note).
     """
-    if visible[toe] == visible[heel]:
+    if visible[TOE] == visible[HEEL]:
         return None
-    found, missing = (toe, heel) if visible[toe] else (heel, toe)
+    found, missing = (TOE, HEEL) if visible[TOE] else (HEEL, TOE)
     ys, xs = np.nonzero(mask)
     if len(xs) < 10:
         return None
@@ -103,7 +103,7 @@ def complete_ends(kp_px: NDArray[np.float64], visible: tuple[bool, ...], mask: N
         axis = -axis
     nominal = kp_px[found] + length_px * axis
     out = kp_px.copy()
-    names = {toe: "toe", heel: "heel"}
+    names = {TOE: "toe", HEEL: "heel"}
     if float(np.linalg.norm(kp_px[missing] - nominal)) <= END_SEARCH * length_px:
         return out, f"{names[missing]} taken at its weak peak, where the type's length from the {names[found]} puts it"
     out[missing] = nominal

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perception.detect import ShoeDetection
+from perception.detect import ShoeDetection, largest_component
 
 STAYED_SHARE = 0.8
 """Share of a shoe's last footprint the blob must cover for that shoe to have stayed where it lay: a
@@ -25,13 +25,6 @@ it (88 % of a footprint that stayed was covered on a frame of seed 9107)."""
 def _bbox(mask: NDArray[np.bool_]) -> tuple[int, int, int, int]:
     x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
     return int(x), int(y), int(w), int(h)
-
-
-def _largest(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
-    if n <= 1:
-        return mask
-    return np.asarray(labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA])), dtype=bool)
 
 
 def split_by_footprint(blob: NDArray[np.bool_], footprints: list[NDArray[np.bool_]],
@@ -50,7 +43,7 @@ def split_by_footprint(blob: NDArray[np.bool_], footprints: list[NDArray[np.bool
     still = blob & (cv2.dilate(stayed[0].astype(np.uint8), kernel) > 0)
     rest = blob & ~still if len(stayed) == 1 else blob & ~still & (cv2.dilate(stayed[1].astype(np.uint8), kernel) > 0)
     rest = cv2.morphologyEx(rest.astype(np.uint8), cv2.MORPH_OPEN, np.ones((7, 7), np.uint8)) > 0
-    moved = _largest(rest)
+    moved = largest_component(rest)
     if still.sum() < min_pixels or moved.sum() < min_pixels:
         return None
     return still, moved
@@ -62,9 +55,6 @@ class FootprintMemory:
     def __init__(self, expected_shoes: int = 2) -> None:
         self.expected_shoes = expected_shoes
         self._footprints: list[NDArray[np.bool_]] = []
-
-    def forget(self) -> None:
-        self._footprints = []
 
     def remember(self, shoes: list[ShoeDetection]) -> None:
         """Keep this frame's footprints if it showed every shoe apart (else the older ones still hold)."""

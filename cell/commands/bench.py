@@ -1,7 +1,9 @@
 """`cell bench SUITE --out DIR`: measure the controller against the paper and write a report.
 
 Writes ``results.jsonl`` (every trial, appended as it finishes: a killed run resumes), ``results.json``
-(the summary rows), ``report.md`` and PNG plots into DIR. Not a test: it measures and prints.
+(the summary rows), ``report.md`` and PNG plots into DIR; with ``--perception keypointnet`` the failed
+closed-loop pairs are run again, recorded under ``DIR/failed/`` (cell/bench/suites.py,
+``record_failures``). Not a test: it measures and prints.
 """
 
 from __future__ import annotations

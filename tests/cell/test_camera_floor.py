@@ -8,7 +8,7 @@ from cell.runtime.causes import failure_cause
 FLOOR = 19
 """Of the 22 pairs (one per combination the paper reports, four types, seed 700): 21 packed when this
 floor was set (the commit before the catalogue prior, the tracked belief and the footprint split
-packed about three in four on unseen seeds, about 16 here)."""
+packed about two in three on unseen seeds, and 16 of these 22: the same pairs at 659d8e8)."""
 
 
 @pytest.mark.slow

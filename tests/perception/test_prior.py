@@ -40,7 +40,7 @@ def _blob(length_px: int = 120) -> np.ndarray:
 
 def test_a_missing_heel_is_put_the_types_length_from_the_toe() -> None:
     kp = np.array([[205, 100], [40, 20], [120, 100], [150, 90], [150, 110]], float)  # heel peak far off
-    completed = complete_ends(kp, (True, False, True, True, True), _blob(), 110.0, TOE, HEEL)
+    completed = complete_ends(kp, (True, False, True, True, True), _blob(), 110.0)
     assert completed is not None
     points, note = completed
     assert np.allclose(points[HEEL], [95, 100], atol=2.0) and "heel not found" in note
@@ -49,14 +49,14 @@ def test_a_missing_heel_is_put_the_types_length_from_the_toe() -> None:
 
 def test_a_weak_peak_where_the_length_puts_it_is_kept() -> None:
     kp = np.array([[205, 100], [100, 104], [120, 100], [150, 90], [150, 110]], float)
-    points, note = complete_ends(kp, (True, False, True, True, True), _blob(), 110.0, TOE, HEEL) or (None, "")
+    points, note = complete_ends(kp, (True, False, True, True, True), _blob(), 110.0) or (None, "")
     assert points is not None and np.array_equal(points[HEEL], kp[HEEL]) and "weak peak" in note
 
 
 def test_both_ends_missing_or_found_is_left_to_the_caller() -> None:
     kp = np.zeros((5, 2))
-    assert complete_ends(kp, (False, False, True, True, True), _blob(), 110.0, TOE, HEEL) is None
-    assert complete_ends(kp, (True, True, True, True, True), _blob(), 110.0, TOE, HEEL) is None
+    assert complete_ends(kp, (False, False, True, True, True), _blob(), 110.0) is None
+    assert complete_ends(kp, (True, True, True, True, True), _blob(), 110.0) is None
 
 
 @pytest.mark.parametrize("state", [ShoeState.TOP, ShoeState.SIDE])
