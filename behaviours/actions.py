@@ -85,19 +85,22 @@ class SkillAction(py_trees.behaviour.Behaviour):
             if self.skill != decisions.GO_HOME and sit is None:
                 raise decisions.NoStep("no valid perception to plan on")
             refused = tuple(progress.refused.get(self.skill, ()))
-            step = decisions.step_for(self.skill, sit or decisions.Situation(), params, refused)
+            step = decisions.step_for(self.skill, sit or decisions.Situation(), params, refused, tuple(progress.misses))
         except decisions.NoStep as exc:
             self._result = SkillResult(SkillStatus.PRECONDITION_FAILURE, str(exc))
             return
         self._step = step
         if step.shoe is not None and sit is not None:
-            progress.pending = wm.PendingStep(step.signature, decisions.remaining_steps(sit, params))
+            progress.pending = wm.PendingStep(step.signature, decisions.remaining_steps(sit, params), step.skill,
+                                              step.shoe.xy, step.shoe.key)
         backend: SkillBackend = self.blackboard.get(wm.SKILLS)
         try:
             plan = backend.plan(step, perception or Perception(), params)
             self._execution = backend.start(plan)
         except SkillPlanningError as exc:
             self._result = exc.as_result()
+            if progress.pending is not None:
+                progress.pending = replace(progress.pending, ran=False)
             if self._result.status is SkillStatus.PLANNING_FAILURE and step.shoe is not None:
                 progress.refused.setdefault(self.skill, []).append(step.shoe.xy)
             return
@@ -158,6 +161,7 @@ class Assess(py_trees.behaviour.Behaviour):
         perception: Perception | None = self.blackboard.get(wm.PERCEPTION)
         params: wm.PackParams = self.blackboard.get(wm.PARAMS)
         progress: wm.PackProgress = self.blackboard.get(wm.PROGRESS)
+        progress.steps_when_assessed = len(progress.steps)
         sit = current_situation(perception)
         if sit is None:
             progress.perception_failures += 1
@@ -176,6 +180,8 @@ class Assess(py_trees.behaviour.Behaviour):
             if progress.steps:
                 progress.steps[-1] = replace(progress.steps[-1], goal="missed" if missed else "achieved")
             if missed:
+                if pending.ran and pending.xy is not None:
+                    progress.misses.append(wm.Miss(pending.skill, pending.xy, decisions.miss_kind(sit, pending)))
                 progress.retries += 1
                 tries = progress.attempts[pending.signature] = progress.attempts.get(pending.signature, 0) + 1
                 if (tries > params.max_retries_per_step > 0 and params.use_contact

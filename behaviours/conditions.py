@@ -31,7 +31,14 @@ def _keep_going(sit: decisions.Situation | None, params: wm.PackParams, progress
 
 def _no_step_applies(sit: decisions.Situation | None, params: wm.PackParams,
                      progress: wm.PackProgress) -> bool:
-    return sit is not None and not decisions.is_packed(sit) and decisions.decide(sit, params) is None
+    """The pair cannot go on: no step applies, or one would but this tree tried none (it has no stage for it).
+
+    A step that was tried and failed (refused, missed) falls through to here too; then the loop
+    goes on and the next assessment judges it.
+    """
+    if sit is None or decisions.is_packed(sit):
+        return False
+    return decisions.decide(sit, params) is None or len(progress.steps) == progress.steps_when_assessed
 
 
 LoopCheck = Callable[[decisions.Situation | None, wm.PackParams, wm.PackProgress], bool]

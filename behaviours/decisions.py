@@ -14,16 +14,19 @@ opposite faces (inside+outside) whatever face the first one showed.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from behaviours.world_model import PackParams, ReorientChoice
+from behaviours.world_model import Miss, PackParams, PendingStep, ReorientChoice
 from domain.perceived import KEYPOINT_NAMES, PerceivedShoe, Perception
 from domain.scene import ShoeState, VisibleSide
 from skills import registry
+from skills.geometry import side_state_z
 from skills.registry import Selection, SideAfter
+from skills.results import SkillPlanningError
+from skills.retry import MissKind, Retry
 
 PUSH = registry.PUSH
 TOPPLE_SIDE = registry.TOPPLE_SIDE
@@ -31,6 +34,7 @@ TOPPLE_TOP = registry.TOPPLE_TOP
 PLACE_FIRST = registry.PLACE_FIRST
 PLACE_SECOND = registry.PLACE_SECOND
 CONTACT_PLACE = registry.CONTACT_PLACE
+TAKE_OUT = registry.TAKE_OUT
 GO_HOME = registry.GO_HOME
 SKILLS: tuple[str, ...] = registry.names()
 """Registered skill names (skills.registry.SKILLS, in its order): what a tree's skill leaf may name."""
@@ -50,6 +54,11 @@ class ShoeView:
     xy: tuple[float, float] = (0.0, 0.0)
     outward: tuple[float, float] | None = None
     """Unit direction on the table from its inside keypoint to its outside one (None if unknown)."""
+    from_first_spot: float = 0.0
+    """For a shoe in the box: how far it lies from P_B, the end of the box the first shoe is placed at."""
+    sole_to_c: bool = False
+    """For a side shoe in the box: it lies with its sole towards wall C, as only the second shoe does (the
+    first lies with its sole to wall B, Z = -Y_box); alone in the box it leaves no way to place a second."""
 
     @property
     def key(self) -> str:
@@ -70,11 +79,14 @@ class Situation:
 
 @dataclass(frozen=True)
 class Step:
-    """The next skill: which shoe (a table shoe) and, for a topple or push, the side to end up visible."""
+    """The next skill: which shoe (a table shoe; for take_out a box shoe) and, for a topple or push, the side
+    to end up visible."""
 
     skill: str
     shoe: ShoeView | None
     want_visible: VisibleSide | None = None
+    retry: Retry | None = None
+    """Which retry of the skill this is and how its last try missed (None: its first try this pair)."""
 
     @property
     def toppling(self) -> bool:
@@ -95,12 +107,15 @@ class NoStep(LookupError):
 def situation_from(perception: Perception) -> Situation:
     """The planner's view of a perception (shoe indices refer to ``perception.shoes``/``shoes_in_box``)."""
     center = None if perception.box is None else np.asarray(perception.box.center)[:2]
+    p_b = None if perception.box is None else np.asarray(perception.box.p_b)[:2]
 
     def view(i: int, shoe: PerceivedShoe, in_box: bool) -> ShoeView:
         pos = np.asarray(shoe.position)[:2]
         dist = 0.0 if center is None else float(np.linalg.norm(pos - center))
+        from_p_b = 0.0 if p_b is None or not in_box else float(np.linalg.norm(pos - p_b))
         return ShoeView(ShoeState(shoe.state), shoe.visible_side, in_box, i, dist,
-                        (float(pos[0]), float(pos[1])), _outward(shoe))
+                        (float(pos[0]), float(pos[1])), _outward(shoe), from_p_b,
+                        in_box and _sole_to_c(shoe, perception))
 
     return Situation(tuple(view(i, s, False) for i, s in enumerate(perception.shoes)),
                      tuple(view(i, s, True) for i, s in enumerate(perception.shoes_in_box)))
@@ -130,12 +145,26 @@ def pairing_inside_outside(a: ShoeView, b: ShoeView) -> bool:
 
 
 def box_valid(sit: Situation) -> bool:
-    """The box holds nothing, or one shoe on its side (a valid first shoe)."""
-    return len(sit.box) == 0 or (len(sit.box) == 1 and sit.box[0].state is ShoeState.SIDE)
+    """The box holds nothing, or one shoe on its side with its sole to wall B (a valid first shoe)."""
+    return len(sit.box) == 0 or (len(sit.box) == 1 and sit.box[0].state is ShoeState.SIDE
+                                 and not sit.box[0].sole_to_c)
 
 
 def is_packed(sit: Situation) -> bool:
     return len(sit.box) == 2 and not sit.table and pairing_inside_outside(*sit.box)
+
+
+def misplaced_in_box(sit: Situation) -> ShoeView | None:
+    """The shoe the box cannot keep, to be taken out (None when the box is valid or the pair packed).
+
+    A shoe not on its side first (no placement leaves one so); of two side shoes showing the same
+    side, the one farther from P_B: the second shoe placed, which leaves the first where it belongs; a
+    lone shoe lying the second shoe's way (its sole to wall C: a contact drop that knocked the first
+    shoe out and stayed in).
+    """
+    if box_valid(sit) or is_packed(sit):
+        return None
+    return sorted(sit.box, key=lambda s: (s.state is ShoeState.SIDE, -s.from_first_spot, s.index))[0]
 
 
 def is_placeable(sit: Situation, params: PackParams) -> bool:
@@ -151,6 +180,7 @@ def _table_has(sit: Situation, state: ShoeState) -> bool:
 PREDICATES: dict[str, Callable[[Situation, PackParams], bool]] = {
     "pair_seen": lambda s, p: pair_seen(s),
     "pair_packed": lambda s, p: is_packed(s),
+    "box_misplaced": lambda s, p: pair_seen(s) and misplaced_in_box(s) is not None,
     "box_empty": lambda s, p: pair_seen(s) and not s.box,
     "first_shoe_in_box": lambda s, p: pair_seen(s) and len(s.box) == 1 and box_valid(s),
     "pair_placeable": lambda s, p: pair_seen(s) and is_placeable(s, p),
@@ -173,24 +203,37 @@ PREDICATES: dict[str, Callable[[Situation, PackParams], bool]] = {
 
 REFUSED_RADIUS_M = 0.03
 """A shoe within this distance of where a planner refused a skill counts as the same shoe, same place."""
+MISSED_RADIUS_M = 0.05
+"""A shoe within this distance of where a step of a skill missed is the shoe it missed on (a miss that
+left the shoe as it was leaves it there within the placement error)."""
 
 
-def _pick(candidates: list[ShoeView], params: PackParams,
-          refused: tuple[tuple[float, float], ...] = ()) -> ShoeView:
-    """The shoe to act on: by ``reorient_shoe``, but after any shoe the planner refused where it lies now.
+def _near(shoe: ShoeView, places: Sequence[tuple[float, float]], radius: float) -> int:
+    return sum(1 for x, y in places if np.hypot(shoe.xy[0] - x, shoe.xy[1] - y) < radius)
 
-    When either shoe would do (top+top, side+side-same) and one is out of reach for the skill, the
-    other is tried instead of asking the planner for the same impossible motion again.
+
+def _pick(candidates: list[ShoeView], params: PackParams, refused: tuple[tuple[float, float], ...] = (),
+          missed: Sequence[tuple[float, float]] = ()) -> ShoeView:
+    """The shoe to act on: by ``reorient_shoe``, but after any shoe the planner refused where it lies now,
+    and after any shoe the skill already missed on there.
+
+    When either would do (top+top, side+side-same), the other is tried instead of asking the planner
+    for the same impossible motion again, or the same shoe for the same miss.
     """
     if not candidates:
         raise NoStep("no shoe in the state this skill needs")
     far = params.reorient_shoe is ReorientChoice.FARTHEST_BOX
+    return sorted(candidates, key=lambda s: (_near(s, refused, REFUSED_RADIUS_M) > 0,
+                                             _near(s, missed, MISSED_RADIUS_M),
+                                             -s.box_distance if far else s.box_distance, s.index))[0]
 
-    def was_refused(s: ShoeView) -> bool:
-        return any(np.hypot(s.xy[0] - x, s.xy[1] - y) < REFUSED_RADIUS_M for x, y in refused)
 
-    return sorted(candidates, key=lambda s: (was_refused(s), -s.box_distance if far else s.box_distance,
-                                             s.index))[0]
+def miss_kind(sit: Situation, pending: PendingStep) -> MissKind:
+    """How the pending step missed: the shoe found where it acted lies as it did (UNCHANGED), or not (OVERDONE)."""
+    if pending.xy is None:
+        return MissKind.OVERDONE
+    near = [s for s in sit.shoes if _near(s, (pending.xy,), MISSED_RADIUS_M)]
+    return MissKind.UNCHANGED if any(s.key == pending.shoe_key for s in near) else MissKind.OVERDONE
 
 
 def _partner(sit: Situation, shoe: ShoeView) -> ShoeView | None:
@@ -198,13 +241,20 @@ def _partner(sit: Situation, shoe: ShoeView) -> ShoeView | None:
     return others[0] if len(others) == 1 else None
 
 
-def _side_to_pair_with(sit: Situation, shoe: ShoeView, params: PackParams) -> VisibleSide:
+STUCK_TRIES = 2
+"""Tries of a skill that left a shoe as it was before a free choice of side turns the other way."""
+
+
+def _side_to_pair_with(sit: Situation, shoe: ShoeView, params: PackParams, stuck: int = 0) -> VisibleSide:
     """The visible side ``shoe`` must end with: opposite its partner's when the partner lies on its side;
-    otherwise the one that rolls it away from its partner (:func:`_rolling_away`)."""
+    otherwise the one that rolls it away from its partner (:func:`_rolling_away`), or, once ``stuck``
+    tries of the skill left it as it was (STUCK_TRIES), the other way: a shoe that will not tip one way
+    may tip the other."""
     partner = _partner(sit, shoe)
     if partner is not None and partner.state is ShoeState.SIDE and partner.visible_side is not None:
         return partner.visible_side.opposite()
-    return _rolling_away(shoe, partner, params.preferred_side)
+    free = _rolling_away(shoe, partner, params.preferred_side)
+    return free.opposite() if stuck >= STUCK_TRIES else free
 
 
 ROLL_AWAY_COS = 0.3
@@ -229,6 +279,20 @@ def _rolling_away(shoe: ShoeView, partner: ShoeView | None, preferred: VisibleSi
     return VisibleSide.INSIDE if cos_outside > 0 else VisibleSide.OUTSIDE
 
 
+SOLE_TO_C_COS = 0.5
+"""A box shoe's sole->upper direction this aligned with +Y_box or more lies with its sole to wall C."""
+
+
+def _sole_to_c(shoe: PerceivedShoe, perception: Perception) -> bool:
+    if shoe.state is not ShoeState.SIDE or perception.box is None:
+        return False
+    try:
+        z = side_state_z(shoe)
+    except SkillPlanningError:  # the topline is not visible: nothing to tell
+        return False
+    return float(z @ np.asarray(perception.box.y_axis, dtype=float)) > SOLE_TO_C_COS
+
+
 def _outward(shoe: PerceivedShoe) -> tuple[float, float] | None:
     keypoints = shoe.keypoints
     kp = np.asarray(keypoints, float)
@@ -238,18 +302,28 @@ def _outward(shoe: PerceivedShoe) -> tuple[float, float] | None:
 
 
 def step_for(skill: str, sit: Situation, params: PackParams,
-             refused: tuple[tuple[float, float], ...] = ()) -> Step:
-    """Which shoe ``skill`` acts on now and with what goal; raises :class:`NoStep` if it does not apply.
+             refused: tuple[tuple[float, float], ...] = (), misses: Sequence[Miss] = ()) -> Step:
+    """Which shoe ``skill`` acts on now, with what goal, and which retry it is; raises :class:`NoStep` if
+    it does not apply.
 
     Read from the skill's registry record (:class:`skills.registry.Selection`, its ``state`` and
     ``outcome.side``). ``refused``: table positions (x, y) where a planner already refused this skill
-    in this pair.
+    in this pair; ``misses``: the pair's missed steps so far. A retry is never the same step again:
+    where either shoe would do the other goes first, a free side turns after STUCK_TRIES tries that
+    left the shoe as it was, and ``Step.retry`` has the planner change its motion (skills.retry).
     """
+    own = [m for m in misses if m.skill == skill]
+    retry = Retry(len(own), own[-1].kind) if own else None
     spec = registry.SKILLS.get(skill)
     if spec is None:
         raise NoStep(f"unknown skill {skill!r}")
     if spec.selection is Selection.NONE:
         return Step(skill, None)
+    if spec.selection is Selection.MISPLACED_IN_BOX:
+        misplaced = misplaced_in_box(sit)
+        if misplaced is None:
+            raise NoStep(f"{skill} needs a shoe in the box that the pair cannot keep there")
+        return Step(skill, misplaced, retry=retry)
     table = list(sit.table)
     if spec.selection is Selection.LAST_INTO_BOX:
         if len(sit.box) != 1 or len(table) != 1:
@@ -260,9 +334,10 @@ def step_for(skill: str, sit: Situation, params: PackParams,
     else:
         if spec.selection is Selection.FIRST_INTO_BOX and sit.box:
             raise NoStep("the box already holds a shoe")
-        shoe = _pick([s for s in table if s.state is spec.state], params, refused)
-    want = _side_to_pair_with(sit, shoe, params) if spec.outcome.side is SideAfter.CHOSEN else None
-    return Step(skill, shoe, want)
+        shoe = _pick([s for s in table if s.state is spec.state], params, refused, [m.xy for m in own])
+    stuck = _near(shoe, [m.xy for m in own if m.kind is MissKind.UNCHANGED], MISSED_RADIUS_M)
+    want = _side_to_pair_with(sit, shoe, params, stuck) if spec.outcome.side is SideAfter.CHOSEN else None
+    return Step(skill, shoe, want, retry)
 
 
 def decide(sit: Situation, params: PackParams) -> Step | None:
@@ -271,6 +346,7 @@ def decide(sit: Situation, params: PackParams) -> Step | None:
     if not p["pair_seen"](sit, params) or is_packed(sit):
         return None
     order: tuple[tuple[tuple[str, ...], str], ...] = (
+        (("box_misplaced",), TAKE_OUT),
         (("box_empty", "pair_placeable"), PLACE_FIRST),
         (("first_shoe_in_box", "pairing_inside_outside"), PLACE_SECOND),
         (("first_shoe_in_box", "contact_allowed", "table_shoe_top"), CONTACT_PLACE),
@@ -286,14 +362,19 @@ def decide(sit: Situation, params: PackParams) -> Step | None:
 
 
 def explain(sit: Situation, params: PackParams) -> str:
-    """Why no step applies (the reason a pair that cannot be packed reports)."""
+    """Why the pair cannot go on (the reason a pair that cannot be packed reports): no step applies, or
+    the step that would (:func:`decide`) is not in the tree that ran."""
     if not pair_seen(sit):
         return f"expected a pair of shoes, perceived {len(sit.table)} on the table and {len(sit.box)} in the box"
     if is_packed(sit):
         return "the pair is packed"
     if not box_valid(sit):
         box = ", ".join(s.key for s in sit.box)
-        return f"the box holds {box}: a shoe in the box cannot be reoriented; it needs a hand"
+        return (f"the box holds {box}: a shoe in the box cannot be reoriented, and no step of this tree takes one "
+                "out; it needs a hand")
+    wanted = decide(sit, params)
+    if wanted is not None:
+        return f"no step of this tree applies to {combination(sit)}; the paper's planner would run {wanted.signature}"
     return f"no step applies to {combination(sit)} ({'with' if params.use_contact else 'without'} contact)"
 
 
@@ -306,8 +387,9 @@ def ideal_outcome(sit: Situation, step: Step) -> Situation:
     side = {SideAfter.CHOSEN: step.want_visible, SideAfter.NONE: None, SideAfter.KEPT: shoe.visible_side,
             SideAfter.OPPOSITE_FIRST: _opposite_of_first(sit)}[outcome.side]
     after = replace(shoe, state=outcome.state or shoe.state, visible_side=side, in_box=outcome.in_box)
-    rest = tuple(s for s in sit.table if s is not shoe)
-    return Situation(rest, sit.box + (after,)) if outcome.in_box else Situation(rest + (after,), sit.box)
+    table = tuple(s for s in sit.table if s is not shoe)
+    box = tuple(s for s in sit.box if s is not shoe)
+    return Situation(table, box + (after,)) if outcome.in_box else Situation(table + (after,), box)
 
 
 def _opposite_of_first(sit: Situation) -> VisibleSide | None:

@@ -21,6 +21,7 @@ import py_trees
 
 from domain.scene import VisibleSide
 from skills.params import SideRotation
+from skills.retry import MissKind
 
 NAMESPACE = "/pack"
 PERCEPTION = "/pack/perception"
@@ -157,10 +158,29 @@ class StepRecord:
 
 @dataclass
 class PendingStep:
-    """A step that ran and awaits judgement at the next perception (how many steps were left before)."""
+    """A step that ran and awaits judgement at the next perception (how many steps were left before).
+
+    ``skill``, ``xy`` and ``shoe_key`` (state and side, as ``ShoeView.key``) are the step's and its
+    shoe's before it ran: what the judgement compares the shoe found there afterwards with. ``ran`` is
+    False for a step its planner refused: it counts as a retry, but nothing moved, so it is no miss to
+    learn from.
+    """
 
     signature: str
     remaining_before: int
+    skill: str = ""
+    xy: tuple[float, float] | None = None
+    shoe_key: str | None = None
+    ran: bool = True
+
+
+@dataclass(frozen=True)
+class Miss:
+    """A step of ``skill`` on the shoe at ``xy`` that missed its goal, and how (skills.retry.MissKind)."""
+
+    skill: str
+    xy: tuple[float, float]
+    kind: MissKind
 
 
 @dataclass
@@ -168,6 +188,8 @@ class PackProgress:
     """The running record of one pair; mutated only by the leaves that hold WRITE access to it."""
 
     steps: list[StepRecord] = field(default_factory=list)
+    steps_when_assessed: int = 0
+    """How many steps had run at the last assessment: none since means the tree tried no step for it."""
     toppling_count: int = 0
     retries: int = 0
     attempts: dict[str, int] = field(default_factory=dict)
@@ -178,6 +200,8 @@ class PackProgress:
     """Every unusable perception of the pair, with its problems (a lost frame, a shoe not found)."""
     refused: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
     """Per skill, the table positions where its planner refused (out of reach, no feasible motion)."""
+    misses: list[Miss] = field(default_factory=list)
+    """Every step of the pair that missed its goal, in order: what the next try changes (decisions.step_for)."""
     fallbacks: list[str] = field(default_factory=list)
     """Strategy changes made during the pair (e.g. leaving the contact method after repeated misses)."""
     give_up_reason: str | None = None

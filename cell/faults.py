@@ -71,6 +71,8 @@ CATALOGUE: dict[str, FaultKind] = {f.name: f for f in (
     FaultKind("protective_stop", "the arm makes a protective stop half-way through a trajectory"),
     FaultKind("estop", "the arm makes an emergency stop half-way through a trajectory"),
     FaultKind("gripper_no_close", "the gripper does not close on the next close command: nothing is held"),
+    FaultKind("empty_grasp", "the next grasp reports a hold though the fingers caught nothing (a false hold "
+                             "signal): only the shoe's missing weight tells", TRANSFER_SKILLS),
     FaultKind("device_killed", "the simulated devices stop serving mid-trajectory (liveliness goes, the arm "
                                "stops); they come back only by FaultInjector.revive()"),
     FaultKind("camera_killed", "the camera stops serving once the skill has ended, while nothing moves (its "

@@ -77,13 +77,15 @@ class StationSkills:
         ctx = SkillContext(perception, q, self.robot, perception.table_z)
         request = SkillRequest()
         if spec.selection is not Selection.NONE:
-            if step.shoe is None or step.shoe.index >= len(perception.shoes):
+            where = perception.shoes_in_box if spec.selection is Selection.MISPLACED_IN_BOX else perception.shoes
+            if step.shoe is None or step.shoe.index >= len(where):
                 raise precondition(f"{step.skill}: the shoe it was planned for is not perceived")
-            request = SkillRequest(perception.shoes[step.shoe.index], step.want_visible or params.preferred_side)
+            request = SkillRequest(where[step.shoe.index], step.want_visible or params.preferred_side,
+                                   retry=step.retry)
         if spec.selection is Selection.LAST_INTO_BOX:
             if not perception.shoes_in_box:
                 raise precondition(f"{step.skill}: no first shoe perceived in the box")
-            request = SkillRequest(request.shoe, request.want_visible, perception.shoes_in_box[0].x_axis)
+            request = SkillRequest(request.shoe, request.want_visible, perception.shoes_in_box[0].x_axis, step.retry)
         return spec.plan(ctx, request, spec.params_from(asdict(params)))
 
     def home(self, speed_scale: float = 0.5, tolerance: float = 1e-3, *,
@@ -120,7 +122,7 @@ def planner_params(params: PackParams) -> dict[str, object]:
 
     Each registry record says which tree parameters it reads (``SkillSpec.tree_params``):
     ``speed_scale`` reaches every planner, go_home's included; ``grip_pressure`` the grasp of
-    place_first/second and contact_place (push and the topples close the fingers into a tip at full
+    place_first/second, contact_place and take_out (push and the topples close the fingers into a tip at full
     supply: nothing is gripped); ``contact_offset_m`` contact_place; ``side_topple`` topple_side.
     Every other calibration field keeps the planner's default.
     """

@@ -161,8 +161,9 @@ class JointState:
 
     A real arm adds what its controller measures: ``wrench``, the TCP force and torque (N, N m; fx,
     fy, fz, tx, ty, tz in the base frame, UR's ``actual_TCP_force``), and ``safety_bits``, the robot's
-    safety status bits (UR's ``safety_status_bits``). Both are optional in the schema: the simulated arm
-    measures neither and leaves them out.
+    safety status bits (UR's ``safety_status_bits``). Both are optional in the schema. The simulated arm
+    reports a wrench of the held shoe's weight alone (fz = -m g; zero with nothing held: contact forces
+    come in ``contact_force_n``) and no safety bits.
 
     ``contact_force_n``, in the state that ends a motion (the ``arm/execute`` reply) only: the largest
     force the flange felt during that motion beyond what it felt when the motion began (N; 0.0: it

@@ -155,6 +155,10 @@ class DepthDetector:
     into (perception.prior): a rim whose traced outline is no box is then fitted by that size
     (perception.box_fit), as when a shoe as high as the rim leans on it."""
     box_wall: float = 0.004
+    slimmest_in_box: float | None = None
+    """How thin a shoe of the packed type may look lying in the box (perception.prior: part of its section
+    across, the rest hidden by the wall beside it); None: ``wall_width``. Inside the box's interior the
+    walls are already cut away, and a low, open section on its side against wall B shows only 4-5 cm."""
     pair_balance: float = 0.3
     """Least share of the box's one blob on each side of its centre line for it to be both shoes when
     no shoe is left on the table (a packed pair: 0.36-0.50 on packing frames; one shoe at its
@@ -194,25 +198,30 @@ class DepthDetector:
             n2, lab2, st2, _ = cv2.connectedComponentsWithStats(inside, connectivity=8)
             big = [lab2 == j for j in range(1, n2)
                    if st2[j, cv2.CC_STAT_AREA] / px_m2 >= self.shoe_area_m2[0] * 0.5]
-            blobs = [blob for blob in big if self._shoe_thick(blob)]
+            in_box_width = self.wall_width if self.slimmest_in_box is None else min(self.wall_width,
+                                                                                     self.slimmest_in_box)
+            blobs = [blob for blob in big if self._shoe_thick(blob, in_box_width)]
             if len(blobs) == 1 and len(out.shoes) + 1 < self.expected_shoes:  # the whole pair is in the box
                 blobs = self._split_pair(blobs[0], h, out.box)
             for blob in blobs:
                 self._add_shoe(blob, True, blob.sum() / px_m2, out)
         return out
 
-    def _shoe_thick(self, blob: NDArray[np.bool_]) -> bool:
-        """Whether some part of the blob is as wide as a shoe lies (a sliver of a shoe leaning over the rim
-        into the box, or of a wall, is not)."""
+    def _shoe_thick(self, blob: NDArray[np.bool_], width: float) -> bool:
+        """Whether some part of the blob is ``width`` across (a shoe; a sliver of a shoe leaning over the
+        rim into the box, or of a wall, is not)."""
         x, y, w, h = cv2.boundingRect(blob.astype(np.uint8))
-        disk = self._wall_disk()
+        disk = self._wall_disk(width)
         if min(w, h) < disk.shape[0]:
             return False
-        return bool(cv2.erode(blob[y:y + h, x:x + w].astype(np.uint8), disk).any())
+        r = disk.shape[0]  # zeros around the window: erosion treats what lies beyond it as blob otherwise
+        window = cv2.copyMakeBorder(blob[y:y + h, x:x + w].astype(np.uint8), r, r, r, r, cv2.BORDER_CONSTANT, value=0)
+        return bool(cv2.erode(window, disk).any())
 
-    def _wall_disk(self) -> NDArray[np.uint8]:
-        """A disk ``wall_width`` across, in pixels at shoe height: it fits in any shoe, in no wall."""
-        side_px = int(self.wall_width * np.sqrt(self._px_per_m2(0.06))) | 1
+    def _wall_disk(self, width: float | None = None) -> NDArray[np.uint8]:
+        """A disk ``width`` (default ``wall_width``) across, in pixels at shoe height: it fits in any shoe,
+        in no wall."""
+        side_px = int((self.wall_width if width is None else width) * np.sqrt(self._px_per_m2(0.06))) | 1
         return np.asarray(cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side_px, side_px)), dtype=np.uint8)
 
     def _add_shoe(self, comp: NDArray[np.bool_], in_box: bool, area_m2: float, out: Detections) -> None:

@@ -11,6 +11,7 @@ exception reaches the caller.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -83,17 +84,35 @@ FLYING_PIXEL_M = 0.08
 MIN_PART_M2 = 0.008
 """Least top-view area of each part when two touching shoes are parted (a shoe shows 0.02-0.03 m2)."""
 
+PARTLY_HIDDEN = 0.75
+"""A box shoe showing less than this share of the pixels of its last view is read from that view instead."""
+
+STILL_IN_BOX = 0.7
+"""Share of a detection's pixels inside a last-frame box shoe's mask for it to be that shoe, lying still
+(a contact drop nudges the first shoe a few millimetres: 0.77 of a slim one's sliver on packing frames;
+the second shoe, beside it, has about half its pixels there)."""
+
 RIM_CLEARANCE_M = 0.02
 """How far a shoe in the box may reach above the rim and still count as packed (the simulator's own
 tolerance; a lid still closes on a soft upper)."""
 
 
-def shoes_above_rim(shoes: list[PerceivedShoe], box: PerceivedBox) -> list[str]:
-    """Problems for shoes in the box that stand above its rim: resting on a wall or on the other shoe
-    (a contact drop that caught the rim), which eqs. 6-9 alone would pass as packed."""
-    return [f"shoe in the box at pixels {s.pixel_bbox} reaches {(s.height - box.size[2]) * 1e3:.0f} mm above the "
-            "rim: it rests on a wall or on the other shoe, not fully in the box"
-            for s in shoes if s.height > box.size[2] + RIM_CLEARANCE_M]
+def unseat_above_rim(in_box: list[PerceivedShoe], box: PerceivedBox,
+                     ) -> tuple[list[PerceivedShoe], list[PerceivedShoe], list[str]]:
+    """Split the box's shoes into those seated in it and those standing above its rim, with a note each.
+
+    A shoe that stands above the rim rests on a wall or on the other shoe (a contact drop that caught
+    the rim): eqs. 6-9 alone would pass it as packed. It is not in the box, so it is given back as a
+    shoe to place again, as the simulator's truth would count it, rather than a problem that ends the
+    pair: the planner then picks it off the rim like any shoe on the table.
+    """
+    rim = box.size[2] + RIM_CLEARANCE_M
+    seated = [s for s in in_box if s.height <= rim]
+    unseated = [s for s in in_box if s.height > rim]
+    notes = [f"shoe at pixels {s.pixel_bbox} reaches {(s.height - box.size[2]) * 1e3:.0f} mm above the rim: it "
+             "rests on a wall or on the other shoe, not fully in the box; taken as a shoe to place again"
+             for s in unseated]
+    return seated, unseated, notes
 
 
 class Perceiver:
@@ -115,6 +134,10 @@ class Perceiver:
         self.footprints: FootprintMemory | None = None
         """The pair's shoes' last footprints once :meth:`expect_pair` was called; before, each frame is
         perceived alone, as the paper does."""
+        self.in_box: list[tuple[NDArray[np.bool_], PerceivedShoe]] = []
+        """The box's shoes of the last frame with their masks, once :meth:`expect_pair` was called: a
+        shoe still lying there, now partly hidden or with its ends missed, keeps the pose of its fuller
+        view (:meth:`_still_in_box`)."""
         self.heights = HeightMapper(intrinsics, self.world_T_camera, table_z)
         self.detector: Detector = detector or DepthDetector(intrinsics, self.world_T_camera, table_z,
                                                                  expected_shoes=expected_shoes)
@@ -172,6 +195,7 @@ class Perceiver:
                 candidates.append(d)
         shoes: list[PerceivedShoe] = []
         in_box: list[PerceivedShoe] = []
+        boxed: list[tuple[NDArray[np.bool_], PerceivedShoe]] = []
         if candidates:
             # H is read near the top of a shoe's heights, where the camera's flying pixels at depth edges
             # (up to 0.25 m too high beside a wall) would decide it: those far above their 3x3 median go
@@ -181,12 +205,29 @@ class Perceiver:
             crops = np.stack([warp(frame.color, m, self.model.size) for m in mats])
             kp_crop, conf = self.model(crops)
             for d, m, kp, c in zip(candidates, mats, kp_crop, conf, strict=True):
-                shoe = self._shoe(d, apply_matrix(invert_matrix(m), kp), c, heights, surface, problems, notes)
+                failed: list[str] = []
+                shoe = self._shoe(d, apply_matrix(invert_matrix(m), kp), c, heights, surface, failed, notes)
+                memory = self._still_in_box(d) if d.in_box else None
+                seen = 0.0 if memory is None else float(d.mask.sum()) / max(float(memory[0].sum()), 1.0)
+                if memory is not None and ((shoe is None and failed) or seen < PARTLY_HIDDEN):
+                    why = failed[0] if shoe is None and failed else (f"shoe at pixels {d.bbox} in the box shows "
+                                                                    f"{seen:.0%} of its last view")
+                    notes.append(f"{why}, but it lies where a shoe in the box lay: that view's pose is kept")
+                    boxed.append(memory)  # its fuller view stays the one to compare with
+                    shoe = memory[1]
+                else:
+                    problems.extend(failed)
+                    if shoe is not None and d.in_box:
+                        boxed.append((d.mask, shoe))
                 if shoe is not None:
                     (in_box if d.in_box else shoes).append(shoe)
         t3 = time.perf_counter()
         if box is not None:
-            problems.extend(shoes_above_rim(in_box, box))
+            in_box, unseated, unseat_notes = unseat_above_rim(in_box, box)
+            shoes.extend(unseated)
+            notes.extend(unseat_notes)
+        if self.footprints is not None:
+            self.in_box = [(mask, shoe) for mask, shoe in boxed if any(shoe is s for s in in_box)]
         found = len(detected)  # every shoe seen counts, with a pose or not
         if found == 0:
             problems.append("no shoe found")
@@ -221,10 +262,26 @@ class Perceiver:
         does not hold) and the footprints of its shoes from frame to frame (perception.split)."""
         self.prior = prior
         self.footprints = FootprintMemory(self.expected_shoes)
+        self.in_box = []
         if isinstance(self.detector, DepthDetector):
             self.detector.box_size = None if prior is None else prior.box_size
+            self.detector.slimmest_in_box = None if prior is None else prior.slimmest_in_box
             if prior is not None:
                 self.detector.box_wall = prior.box_wall
+
+    def _still_in_box(self, det: ShoeDetection) -> tuple[NDArray[np.bool_], PerceivedShoe] | None:
+        """The last frame's shoe in the box that this detection lies within (STILL_IN_BOX of its pixels in
+        that shoe's mask), with that mask, at this detection's pixels; None if there is none.
+
+        Once the second shoe lies beside the first, the wall and the second shoe hide most of the first
+        (a slender one shows a 3-4 cm sliver): too little for the network to find its toe and heel, or
+        to read its side and size right. But a shoe in the box does not move unless the robot moves it,
+        and the frame says it lies where it was: its fuller view's pose is the better one.
+        """
+        for mask, shoe in self.in_box:
+            if mask.shape == det.mask.shape and (mask & det.mask).sum() >= STILL_IN_BOX * det.mask.sum():
+                return mask, replace(shoe, pixel_bbox=det.bbox)
+        return None
 
     def _shoe(self, det: ShoeDetection, kp_px: NDArray[np.float64], conf: NDArray[np.float64],
               heights: NDArray[np.float64], surface: NDArray[np.float64],

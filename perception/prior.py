@@ -59,6 +59,12 @@ class ShoePrior:
         return cls(model.name, size.length, size.width, size.height,
                    frozenset(ShoeState(s) for s in model.stable_states), box.size, box.wall)
 
+    @property
+    def slimmest_in_box(self) -> float:
+        """How thin the type may look on its side in the box: half its section across (the wall beside it
+        hides the rest from the camera), at least 3 cm."""
+        return max(0.03, 0.5 * min(self.width, self.height))
+
     def section(self, state: ShoeState) -> tuple[float, float]:
         """(W across, H up) of the section as a shoe in ``state`` lies: on its side, its height lies across."""
         return (self.height, self.width) if state is ShoeState.SIDE else (self.width, self.height)

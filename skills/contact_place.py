@@ -23,6 +23,7 @@ from skills.pick import add_pick
 from skills.place import add_place, transfer_height
 from skills.plan import MotionPlan, PlanBuilder, SkillContext
 from skills.results import precondition
+from skills.retry import Retry, retried_offset
 
 DEFAULT_CONTACT_PLACE = ContactPlaceParams()
 
@@ -33,13 +34,15 @@ def plan_contact_place(
     first_x_axis: NDArray[np.float64],
     offset_m: float | None = None,
     params: ContactPlaceParams = DEFAULT_CONTACT_PLACE,
+    retry: Retry | None = None,
 ) -> MotionPlan:
-    """Pick a top-state shoe and drop it over the rim near P_C; ``offset_m`` overrides ``params.offset_m``."""
+    """Pick a top-state shoe and drop it over the rim near P_C; ``offset_m`` overrides ``params.offset_m``,
+    a ``retry`` moves it by skills.retry's rule."""
     validate_shoe(shoe)
     box = validate_box(ctx.perception.box)
     if shoe.state is not ShoeState.TOP:
         raise precondition(f"contact placement needs a top-state shoe, the shoe is {shoe.state}")
-    offset = params.offset_m if offset_m is None else float(offset_m)
+    offset = retried_offset(params.offset_m if offset_m is None else float(offset_m), retry)
     if not np.isfinite(offset) or not -0.05 <= offset <= 0.05:
         raise precondition(f"offset_m {offset} m is outside the sensible -0.05..0.05 m")
     fx = np.array([first_x_axis[0], first_x_axis[1], 0.0], dtype=float)

@@ -8,7 +8,10 @@ caught nothing ends the plan as a postcondition failure instead of carrying air 
 motion that ``touches`` something (a push across the shoe, a topple's rotation) must be felt: where
 the arm reports the force its flange felt (``contact_force_n``) and it stayed below
 CONTACT_FORCE_MIN_N, the plan still runs to its end (the retreat leaves the arm clear) and reports
-``no_contact`` with what was expected, instead of success.
+``no_contact`` with what was expected, instead of success. A lift that ``weighs`` a shoe must be felt
+too: where the arm reports its wrench, the vertical force after the lift must exceed the one before
+the grasp by that much, or the plan ends there as a postcondition failure (a hold signal that says yes
+on air), before it carries nothing to the box.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ def execute_plan(
     """Run ``plan`` step by step; returns success or the first failure (nothing raises for device trouble)."""
     elapsed = 0.0
     untouched: str | None = None  # the first motion that should have touched something and did not
+    unloaded_fz: float | None = None  # the flange's vertical force before the last grasp (None: not measured)
 
     def result(status: SkillStatus, message: str) -> SkillResult:
         return SkillResult(status, f"{plan.skill}: {message}" if message else plan.skill, elapsed)
@@ -86,11 +90,23 @@ def execute_plan(
                     SkillStatus.EXECUTION_FAILURE,
                     f"step {i} ({step.purpose}): the arm stopped {miss:.3f} rad short of the end",
                 )
+            if step.weighs > 0.0 and final.wrench is not None and unloaded_fz is not None:
+                weight = unloaded_fz - float(final.wrench[2])  # a held weight pulls the flange down: fz drops
+                if weight < step.weighs:
+                    return result(SkillStatus.POSTCONDITION_FAILURE,
+                                  f"step {i} ({step.purpose}): the flange feels {weight:.1f} N of load, a held shoe "
+                                  f"weighs at least {step.weighs:g} N: the gripper holds nothing")
             felt = final.contact_force_n
             if step.touches and felt is not None and felt < CONTACT_FORCE_MIN_N and untouched is None:
                 untouched = (f"step {i} ({step.purpose}) touched nothing: the flange felt at most {felt:.1f} N, "
                              f"expected at least {CONTACT_FORCE_MIN_N:g} N from {step.touches}")
         elif isinstance(step, GripperAction):
+            if step.close and step.expect_holding:
+                try:
+                    wrench = arm.read_state().wrench
+                except DeviceError:
+                    wrench = None
+                unloaded_fz = None if wrench is None else float(wrench[2])
             try:
                 gs = gripper.command(GripperCommand(step.close, step.pressure), timeout=GRIPPER_TIMEOUT_S)
             except (DeviceError, MessageError, TimeoutError) as exc:

@@ -61,9 +61,13 @@ class PickPlaceParams:
     grip_pressure: float = 1.0
     """Supply fraction (0..1, 1 = full) the gripper closes on the shoe with (a tree's ``grip_pressure``);
     the release vents, whatever this is."""
+    least_weight_n: float = 0.5
+    """After the lift the flange must feel at least this much more weight (N) than before the grasp: every
+    shoe weighs over 50 g, and a grasp whose hold signal says yes on air is caught before it carries nothing."""
 
     def __post_init__(self) -> None:
-        for name in ("approach_height", "grasp_depth", "transfer_clearance", "release_gap", "retreat_height"):
+        for name in ("approach_height", "grasp_depth", "transfer_clearance", "release_gap", "retreat_height",
+                     "least_weight_n"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be a non-negative length, got {getattr(self, name)}")
         if not 0.0 < self.grip_pressure <= 1.0:  # also refuses NaN

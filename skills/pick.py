@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from domain.perceived import PerceivedShoe
 from skills.geometry import eq5_grasp_angle, validate_shoe
@@ -24,12 +25,14 @@ class Grasp:
     lift_z: float
 
 
-def add_pick(builder: PlanBuilder, shoe: PerceivedShoe, params: PickPlaceParams, transfer_z: float) -> Grasp:
+def add_pick(builder: PlanBuilder, shoe: PerceivedShoe, params: PickPlaceParams, transfer_z: float,
+             at: NDArray[np.float64] | None = None) -> Grasp:
     """Append open, approach, descend, close (expecting a hold) and lift to ``transfer_z`` or higher.
 
     The grasp closes at ``params.grip_pressure`` of the supply (the shoe type's, from its tree file).
 
     ``transfer_z`` is the lowest TCP height the following transfer needs (held shoe clear of the rim).
+    ``at``: where to grasp (xy; default the toe-heel midpoint), e.g. a little off it, away from a wall.
     """
     validate_shoe(shoe)
     shoe_yaw = eq5_grasp_angle(shoe.keypoint("heel"), shoe.keypoint("toe"))
@@ -39,7 +42,7 @@ def add_pick(builder: PlanBuilder, shoe: PerceivedShoe, params: PickPlaceParams,
     tool = here + wrap_angle(tool - here)
     table_z = builder.ctx.table_z
     grasp_z = table_z + shoe.height - params.grasp_depth
-    xy = np.asarray(shoe.position, dtype=float)[:2]
+    xy = np.asarray(shoe.position if at is None else at, dtype=float)[:2]
     held = shoe.height - params.grasp_depth
     above = tool_down_pose(np.array([xy[0], xy[1], grasp_z + params.approach_height]), tool)
     grasp = tool_down_pose(np.array([xy[0], xy[1], grasp_z]), tool)
@@ -50,6 +53,7 @@ def add_pick(builder: PlanBuilder, shoe: PerceivedShoe, params: PickPlaceParams,
     # PlanBuilder.gripper has no pressure argument: the grasp is the one close that takes the shoe type's.
     builder.steps.append(GripperAction(True, "grasp the shoe", pressure=params.grip_pressure, expect_holding=True))
     builder.line_to(
-        tool_down_pose(np.array([xy[0], xy[1], lift_z]), tool), "lift the shoe", holding_depth=held
+        tool_down_pose(np.array([xy[0], xy[1], lift_z]), tool), "lift the shoe", holding_depth=held,
+        weighs=params.least_weight_n,
     )
     return Grasp(tool, shoe_yaw, held, lift_z)

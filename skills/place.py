@@ -47,13 +47,15 @@ def add_place(
     retreat_z: float,
     *,
     contact: bool,
+    where: str = "the box",
 ) -> None:
-    """Carry the held shoe over ``target`` turned by ``turn`` (rad, about z), lower, open, rise."""
+    """Carry the held shoe over ``target`` turned by ``turn`` (rad, about z), lower, open, rise
+    (``where`` names the place in the steps' purposes)."""
     yaw = grasp.tool_yaw + turn
     xy = np.asarray(target, dtype=float)[:2]
     builder.joint_to(
         tool_down_pose(np.array([xy[0], xy[1], grasp.lift_z]), yaw),
-        "carry over the box",
+        f"carry over {where}",
         holding_depth=grasp.held_depth,
     )
     builder.line_to(
@@ -63,7 +65,7 @@ def add_place(
         holding_depth=grasp.held_depth,
     )
     builder.gripper(False, "release the shoe")
-    builder.line_to(tool_down_pose(np.array([xy[0], xy[1], retreat_z]), yaw), "retreat from the box")
+    builder.line_to(tool_down_pose(np.array([xy[0], xy[1], retreat_z]), yaw), f"retreat from {where}")
 
 
 def _side_shoe(ctx: SkillContext, shoe: PerceivedShoe) -> tuple[PerceivedBox, NDArray[np.float64]]:

@@ -38,6 +38,8 @@ class ArmMotion:
     checks keep that point above the table and out of the box walls too. ``touches`` names what the
     motion must be felt pushing (a push across the shoe, a topple's rotation): the executor checks the
     flange felt a force during it, and a plan that touched nothing reports so instead of success.
+    ``weighs``: after this motion (a lift) the flange must feel at least this much more weight (N)
+    than before the grasp: the held shoe's; the executor checks it where the arm reports its wrench.
     """
 
     segment: Segment
@@ -45,6 +47,7 @@ class ArmMotion:
     contact: bool = False
     holding_depth: float = 0.0
     touches: str = ""
+    weighs: float = 0.0
 
     @cached_property
     def trajectory(self) -> JointTrajectory:
@@ -160,8 +163,9 @@ class PlanBuilder:
     def tcp(self) -> NDArray[np.float64]:
         return self.ik.tcp_pose(self.q)
 
-    def _push(self, segment: Segment, purpose: str, contact: bool, holding_depth: float, touches: str = "") -> None:
-        self.steps.append(ArmMotion(segment, purpose, contact, holding_depth, touches))
+    def _push(self, segment: Segment, purpose: str, contact: bool, holding_depth: float, touches: str = "",
+              weighs: float = 0.0) -> None:
+        self.steps.append(ArmMotion(segment, purpose, contact, holding_depth, touches, weighs))
         self.q = segment.q[-1]
 
     def solve(self, pose: NDArray[np.float64], what: str) -> NDArray[np.float64]:
@@ -191,9 +195,12 @@ class PlanBuilder:
         holding_depth: float = 0.0,
         tcp_speed: float | None = None,
         touches: str = "",
+        weighs: float = 0.0,
     ) -> None:
-        """Straight-line TCP move (``touches``: what it must be felt pushing, see ArmMotion)."""
-        self._cartesian(linear_segment, pose, purpose, contact or bool(touches), holding_depth, tcp_speed, touches)
+        """Straight-line TCP move (``touches``: what it must be felt pushing; ``weighs``: the least weight it
+        must lift; see ArmMotion)."""
+        self._cartesian(linear_segment, pose, purpose, contact or bool(touches), holding_depth, tcp_speed, touches,
+                        weighs)
 
     def path(
         self,
@@ -209,14 +216,14 @@ class PlanBuilder:
         self._cartesian(pose_path_segment, poses, purpose, contact or bool(touches), holding_depth, tcp_speed, touches)
 
     def _cartesian(self, make: Callable[..., Segment], target: Any, purpose: str, contact: bool, holding_depth: float,
-                   tcp_speed: float | None, touches: str = "") -> None:
+                   tcp_speed: float | None, touches: str = "", weighs: float = 0.0) -> None:
         """Plan a Cartesian segment with ``make`` (line or path) from here; a failure names the step."""
         kwargs = {} if tcp_speed is None else {"tcp_speed": tcp_speed}
         try:
             seg = make(self.ctx.robot, self.q, target, ik=self.ik, speed_scale=self.speed_scale, **kwargs)
         except (PathError, UnreachableError, TrajectoryError) as exc:
             raise planning(f"{self.skill}: {purpose}: {exc}") from exc
-        self._push(seg, purpose, contact, holding_depth, touches)
+        self._push(seg, purpose, contact, holding_depth, touches, weighs)
 
     def gripper(self, close: bool, purpose: str, expect_holding: bool | None = None) -> None:
         self.steps.append(GripperAction(close, purpose, expect_holding=expect_holding))

@@ -20,15 +20,19 @@ from skills.kinematics import tool_down_pose, tool_yaw, wrap_angle
 from skills.params import PushParams
 from skills.plan import MotionPlan, PlanBuilder, SkillContext
 from skills.results import precondition
+from skills.retry import Retry, retried_push
 
 DEFAULT_PUSH = PushParams()
 
 
 def plan_push(
-    ctx: SkillContext, shoe: PerceivedShoe, want_visible: VisibleSide, params: PushParams = DEFAULT_PUSH
+    ctx: SkillContext, shoe: PerceivedShoe, want_visible: VisibleSide, params: PushParams = DEFAULT_PUSH,
+    retry: Retry | None = None,
 ) -> MotionPlan:
-    """Bottom -> side with ``want_visible`` up. Raises SkillPlanningError."""
+    """Bottom -> side with ``want_visible`` up (a ``retry`` changes the sweep by skills.retry's rule).
+    Raises SkillPlanningError."""
     validate_shoe(shoe)
+    params = retried_push(params, retry)
     if shoe.state is not ShoeState.BOTTOM:
         raise precondition(f"push needs a bottom-state shoe, the shoe is {shoe.state}")
     want = VisibleSide(want_visible)
@@ -52,4 +56,5 @@ def plan_push(
     builder.line_to(start, "descend beside the shoe")
     builder.line_to(end, "push across the shoe", touches="the shoe's side", tcp_speed=CONTACT_TCP_SPEED)
     builder.line_to(up, "retreat upwards")
-    return builder.build(f"side state with the {want} face up", ShoeState.SIDE, want)
+    return builder.build(f"side state with the {want} face up", ShoeState.SIDE, want,
+                         {"push_past_midline": params.push_past_midline})

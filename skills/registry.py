@@ -30,6 +30,8 @@ from skills.place import plan_place_first, plan_place_second
 from skills.plan import MotionPlan, SkillContext
 from skills.push import plan_push
 from skills.results import precondition
+from skills.retry import Retry
+from skills.take_out import TakeOutParams, plan_take_out
 from skills.topple import plan_topple_side, plan_topple_top
 
 
@@ -38,14 +40,16 @@ class Stage(StrEnum):
 
     PRE_PLACEMENT = "pre-placement"
     PLACEMENT = "placement"
+    RECOVERY = "recovery"
     FINISH = "finish"
 
 
 class Kind(StrEnum):
-    """What a skill does to a shoe: turn it over on the table, put it into the box, or nothing (a move)."""
+    """What a skill does to a shoe: turn it over on the table, put it into the box, take it out, or nothing (a move)."""
 
     REORIENTATION = "reorientation"
     PLACEMENT = "placement"
+    RETRIEVAL = "retrieval"
     MOVE = "move"
 
 
@@ -55,13 +59,16 @@ class Selection(StrEnum):
     ``none``: no shoe (go_home). ``table_shoe``: a table shoe in the skill's ``state``, chosen by the
     tree's ``reorient_shoe`` when either would do (a reorientation). ``first_into_box``: the same, and
     only while the box is empty. ``last_into_box``: the one table shoe, while the box holds the other;
-    it must be in ``state``, and its planner gets the first shoe's X axis.
+    it must be in ``state``, and its planner gets the first shoe's X axis. ``misplaced_in_box``: a
+    shoe in the box that the pair cannot keep there (any state: ``state`` is None), while the box
+    holds one.
     """
 
     NONE = "none"
     TABLE_SHOE = "table_shoe"
     FIRST_INTO_BOX = "first_into_box"
     LAST_INTO_BOX = "last_into_box"
+    MISPLACED_IN_BOX = "misplaced_in_box"
 
 
 class SideAfter(StrEnum):
@@ -93,12 +100,15 @@ class SkillRequest:
 
     ``shoe``: the perceived shoe the step acts on (None for a skill without one); ``want_visible``:
     the side to end visible (``SideAfter.CHOSEN`` skills); ``first_x_axis``: the X axis of the shoe
-    already in the box (``Selection.LAST_INTO_BOX`` skills).
+    already in the box (``Selection.LAST_INTO_BOX`` skills); ``retry``: which retry of the skill this
+    is and how its last try missed (None: the first try), which push, the topples and contact_place
+    change their motion by (skills.retry).
     """
 
     shoe: PerceivedShoe | None = None
     want_visible: VisibleSide | None = None
     first_x_axis: NDArray[np.float64] | None = None
+    retry: Retry | None = None
 
     def the_shoe(self, skill: str) -> PerceivedShoe:
         """The shoe, or a precondition failure naming ``skill`` when there is none."""
@@ -160,22 +170,23 @@ class SkillSpec(Generic[P]):
 
     def describe(self) -> str:
         """One line for a person: stage, kind, the shoe it takes and what it leaves."""
-        before = "no shoe" if self.state is None else f"{self.state} shoe"
+        before = ("a shoe in the box" if self.selection is Selection.MISPLACED_IN_BOX else
+                  "no shoe" if self.state is None else f"{self.state} shoe")
         after = "" if self.outcome.state is None else f" -> {self.outcome.state}"
         where = " in the box" if self.outcome.in_box else ""
         return f"{self.name}: {self.stage}, {self.kind} ({before}{after}{where}); {self.summary}".rstrip("; ")
 
 
 def _push(ctx: SkillContext, req: SkillRequest, params: PushParams) -> MotionPlan:
-    return plan_push(ctx, req.the_shoe(PUSH), req.the_side(PUSH), params)
+    return plan_push(ctx, req.the_shoe(PUSH), req.the_side(PUSH), params, retry=req.retry)
 
 
 def _topple_side(ctx: SkillContext, req: SkillRequest, params: ToppleParams) -> MotionPlan:
-    return plan_topple_side(ctx, req.the_shoe(TOPPLE_SIDE), params=params)
+    return plan_topple_side(ctx, req.the_shoe(TOPPLE_SIDE), params=params, retry=req.retry)
 
 
 def _topple_top(ctx: SkillContext, req: SkillRequest, params: ToppleParams) -> MotionPlan:
-    return plan_topple_top(ctx, req.the_shoe(TOPPLE_TOP), req.the_side(TOPPLE_TOP), params=params)
+    return plan_topple_top(ctx, req.the_shoe(TOPPLE_TOP), req.the_side(TOPPLE_TOP), params=params, retry=req.retry)
 
 
 def _place_first(ctx: SkillContext, req: SkillRequest, params: PickPlaceParams) -> MotionPlan:
@@ -187,7 +198,12 @@ def _place_second(ctx: SkillContext, req: SkillRequest, params: PickPlaceParams)
 
 
 def _contact_place(ctx: SkillContext, req: SkillRequest, params: ContactPlaceParams) -> MotionPlan:
-    return plan_contact_place(ctx, req.the_shoe(CONTACT_PLACE), req.the_first_x_axis(CONTACT_PLACE), params=params)
+    return plan_contact_place(ctx, req.the_shoe(CONTACT_PLACE), req.the_first_x_axis(CONTACT_PLACE), params=params,
+                              retry=req.retry)
+
+
+def _take_out(ctx: SkillContext, req: SkillRequest, params: TakeOutParams) -> MotionPlan:
+    return plan_take_out(ctx, req.the_shoe(TAKE_OUT), params)
 
 
 def _go_home(ctx: SkillContext, req: SkillRequest, params: HomeParams) -> MotionPlan:
@@ -200,6 +216,7 @@ TOPPLE_TOP = "topple_top"
 PLACE_FIRST = "place_first"
 PLACE_SECOND = "place_second"
 CONTACT_PLACE = "contact_place"
+TAKE_OUT = "take_out"
 GO_HOME = "go_home"
 
 _SPEED = {"speed_scale": "speed_scale"}
@@ -226,6 +243,9 @@ _SPECS: tuple[SkillSpec[Any], ...] = (
               Outcome(ShoeState.SIDE, SideAfter.OPPOSITE_FIRST, in_box=True), ContactPlaceParams, _contact_place,
               {**_GRASP, "contact_offset_m": "offset_m"}, grasps=True,
               summary="drop over the rim near P_C, turned by contact and gravity"),
+    SkillSpec(TAKE_OUT, Stage.RECOVERY, Kind.RETRIEVAL, Selection.MISPLACED_IN_BOX, None,
+              Outcome(None, SideAfter.KEPT), TakeOutParams, _take_out, _GRASP, grasps=True,
+              summary="lift a misplaced shoe out of the box onto free table, as it lay"),
     SkillSpec(GO_HOME, Stage.FINISH, Kind.MOVE, Selection.NONE, None, Outcome(None, SideAfter.NONE), HomeParams,
               _go_home, _SPEED, summary="the arm back to its home configuration"),
 )

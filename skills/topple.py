@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from domain.motions import TOP_DEFAULTS, side_defaults
+from domain.motions import SLENDER_SIDE_DEFAULTS, TOP_DEFAULTS, side_defaults
 from domain.perceived import PerceivedShoe
 from domain.scene import ShoeState, VisibleSide
 from domain.toppling import (
@@ -31,6 +31,7 @@ from skills.kinematics import tool_yaw, wrap_angle
 from skills.params import TOP_TOPPLE, ToppleParams
 from skills.plan import MotionPlan, PlanBuilder, SkillContext
 from skills.results import planning, precondition
+from skills.retry import Retry, retried_side_topple, retried_top_topple
 
 __all__ = ["AUTO_SIDE_TOPPLE", "plan_topple_side", "plan_topple_top", "side_defaults"]
 
@@ -111,6 +112,7 @@ def plan_topple_side(
     shoe: PerceivedShoe,
     direction: NDArray[np.float64] | None = None,
     params: ToppleParams = AUTO_SIDE_TOPPLE,
+    retry: Retry | None = None,
 ) -> MotionPlan:
     """Side -> top: tip the shoe about its sole edge so the sole lands on the table.
 
@@ -118,12 +120,14 @@ def plan_topple_side(
     Algorithm 1's toppleDirection finds it from the topline keypoint. A direction towards the upper
     is refused (that tips the shoe onto its upper). Unset calibration fields of ``params`` come from
     :func:`side_defaults` for ``params.side_rotation`` (``auto``: the slender rotation for a slender
-    section); the plan's notes record the values used. Raises SkillPlanningError.
+    section); a ``retry`` changes them by skills.retry's rule; the plan's notes record the values used.
+    Raises SkillPlanningError.
     """
     validate_shoe(shoe)
     if shoe.state is not ShoeState.SIDE:
         raise precondition(f"topple_side needs a side-state shoe, the shoe is {shoe.state}")
-    params = params.with_defaults(side_defaults(shoe.width, shoe.height, params.side_rotation))
+    calibration = side_defaults(shoe.width, shoe.height, params.side_rotation)
+    params = retried_side_topple(params.with_defaults(calibration), retry, calibration is SLENDER_SIDE_DEFAULTS)
     z_h = side_state_z(shoe)
     d = -z_h
     if direction is not None:
@@ -153,14 +157,16 @@ def plan_topple_side(
 
 
 def plan_topple_top(
-    ctx: SkillContext, shoe: PerceivedShoe, want_visible: VisibleSide, params: ToppleParams = TOP_TOPPLE
+    ctx: SkillContext, shoe: PerceivedShoe, want_visible: VisibleSide, params: ToppleParams = TOP_TOPPLE,
+    retry: Retry | None = None,
 ) -> MotionPlan:
     """Top -> side: tip the shoe sideways so that the ``want_visible`` face ends up looking up.
 
     It tips towards the other face (read off the inside/outside keypoints), which lands on the table.
+    A ``retry`` changes the calibration by skills.retry's rule.
     """
     validate_shoe(shoe)
-    params = params.with_defaults(TOP_DEFAULTS)
+    params = retried_top_topple(params.with_defaults(TOP_DEFAULTS), retry)
     if shoe.state is not ShoeState.TOP:
         raise precondition(f"topple_top needs a top-state shoe, the shoe is {shoe.state}")
     want = VisibleSide(want_visible)
@@ -178,5 +184,6 @@ def plan_topple_top(
         f"side state with the {want} face up",
         ShoeState.SIDE,
         want,
-        {"theta": angles.theta, "alpha": angles.alpha, "beta": angles.beta, "beta_max": angles.beta_max},
+        {"theta": angles.theta, "alpha": angles.alpha, "beta": angles.beta, "beta_max": angles.beta_max,
+         "contact_inset": inset, "press_depth": press, "overshoot": overshoot},
     )

@@ -96,7 +96,7 @@ class FakeWorld:
         n, self.executions = self.executions, self.executions + 1
         if step.shoe is None:
             return
-        shoe = self.table_order[step.shoe.index]
+        shoe = (self.box_order if step.skill == decisions.TAKE_OUT else self.table_order)[step.shoe.index]
         if n in self.faults:
             self.faults[n](self, shoe, step)
             return
@@ -104,6 +104,8 @@ class FakeWorld:
             shoe.state, shoe.visible = ShoeState.SIDE, step.want_visible
         elif step.skill == decisions.TOPPLE_SIDE:
             shoe.state, shoe.visible = ShoeState.TOP, None
+        elif step.skill == decisions.TAKE_OUT:
+            shoe.in_box, shoe.x, shoe.y = False, 0.40, 0.0  # set down on free table as it lay
         elif step.skill == decisions.CONTACT_PLACE:
             first = self.box_order[0].visible
             shoe.state, shoe.visible, shoe.in_box = ShoeState.SIDE, None if first is None else first.opposite(), True

@@ -44,11 +44,11 @@ class SimCell:
         plan_for: Callable[[SkillContext, PerceivedShoe], MotionPlan],
         name: str,
     ) -> tuple[MotionPlan, SkillResult]:
-        """Plan for the perceived shoe that is ground-truth shoe ``name`` and execute it."""
+        """Plan for the perceived shoe (on the table or in the box) that is ground-truth shoe ``name`` and execute it."""
         ctx = self.context()
         truth = self.truth(name)
         shoe = min(
-            ctx.perception.shoes,
+            (*ctx.perception.shoes, *ctx.perception.shoes_in_box),
             key=lambda s: float(np.linalg.norm(s.position[:2] - np.array(truth.pose.position[:2]))),
         )
         plan = plan_for(ctx, shoe)

@@ -26,8 +26,16 @@ def combos_for(shoe: str) -> list[str]:
 
 
 def packing_specs(trials: int, seed: int, shoes: tuple[str, ...] | None = None,
-                  combos: tuple[str, ...] | None = None, perception: str = "oracle") -> list[dict[str, Any]]:
-    """Every (shoe, combination, mode, seed) trial; ``shoes`` default to the catalogue's ``paper_shoes``."""
+                  combos: tuple[str, ...] | None = None, perception: str = "oracle",
+                  noise_m: float = 0.0) -> list[dict[str, Any]]:
+    """Every (shoe, combination, mode, seed) trial; ``shoes`` default to the catalogue's ``paper_shoes``.
+
+    ``noise_m`` (oracle only) adds seeded keypoint noise of that standard deviation to the truth: how
+    much the trees and skills tolerate a perception that is right on average but not exact. It is
+    written into a spec only when set, so the results of earlier runs still resume.
+    """
+    if noise_m and perception != "oracle":
+        raise ValueError(f"--noise-m {noise_m} applies to oracle perception only, not {perception}")
     specs = []
     for shoe in paper_shoes() if shoes is None else shoes:
         for combo in combos_for(shoe):
@@ -35,8 +43,9 @@ def packing_specs(trials: int, seed: int, shoes: tuple[str, ...] | None = None,
                 continue
             for mode in ("closed_loop", "open_loop"):
                 for i in range(trials):
-                    specs.append({"suite": "packing", "shoe": shoe, "combo": combo, "mode": mode,
-                                  "contact": True, "seed": seed + i, "perception": perception})
+                    spec = {"suite": "packing", "shoe": shoe, "combo": combo, "mode": mode, "contact": True,
+                            "seed": seed + i, "perception": perception}
+                    specs.append(spec | {"noise_m": noise_m} if noise_m else spec)
     return specs
 
 
@@ -69,7 +78,8 @@ def pack_trial(spec: dict[str, Any], record: Path | None = None) -> dict[str, An
         import torch
 
         torch.set_num_threads(1)
-    station = DirectStation.create(spec["shoe"], model.default_box, seed=spec["seed"], perception=perception)
+    station = DirectStation.create(spec["shoe"], model.default_box, seed=spec["seed"],
+                                   noise_m=spec.get("noise_m", 0.0), perception=perception)
     recorder = None
     if record is not None:
         from cell.runtime.observers import Observers

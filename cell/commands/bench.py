@@ -35,6 +35,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                    help="packing suite: perception the trees run on (default oracle, the simulator's ground "
                         "truth); timing suite: perception to time (default keypointnet when its weights are "
                         "shipped)")
+    p.add_argument("--noise-m", type=float, default=0.0,
+                   help="packing suite with oracle perception: Gaussian keypoint noise of this standard deviation "
+                        "in metres (e.g. 0.005), seeded per trial (default 0, the exact truth)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -45,6 +48,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.trials < 1:
         print("cell bench: --trials must be at least 1", file=sys.stderr)
+        return 2
+    if not 0.0 <= args.noise_m <= 0.05:
+        print(f"cell bench: --noise-m {args.noise_m}: expected 0 to 0.05 m", file=sys.stderr)
         return 2
     try:
         return _run(args)
@@ -74,10 +80,13 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.suite in ("packing", "all"):
         perception = args.perception or "oracle"
-        specs = suites.packing_specs(args.trials, args.seed, shoes, combos, perception)
+        specs = suites.packing_specs(args.trials, args.seed, shoes, combos, perception, args.noise_m)
         run_trials(specs, suites.pack_trial, store, args.jobs, "packing", not args.no_progress)
         records = [r for r in store.records() if r["spec"]["suite"] == "packing"
-                   and r["spec"].get("perception", "oracle") == perception]
+                   and r["spec"].get("perception", "oracle") == perception
+                   and r["spec"].get("noise_m", 0.0) == args.noise_m]
+        if args.noise_m:
+            perception += f" with {args.noise_m * 1000:g} mm keypoint noise"
         rows = report.packing_rows(records)
         report.plot_packing(rows, args.out / "packing.png")
         summary["packing"] = rows

@@ -1,9 +1,11 @@
-"""`cell sim topple|drop|states`: run one cross-section experiment and write a picture of it.
+"""`cell sim topple|drop|shove`: run one simulator experiment and write a picture of it.
 
 ``cell sim topple --shoe NAME --from bottom --out strip.png`` runs the toppling primitive the
 planners command (push from the bottom state, the rotation action from side or top) on its
 section-plane path (``--paths planned``: the real planner's plan; cell.bench.experiments); ``cell sim drop --shoe NAME --offset 10 [--second]
---out drop.png`` releases a top-state shoe on the box rim (contact reorientation). Both print the outcome; ``--seed`` samples the physical parameters (omit it for
+--out drop.png`` releases a top-state shoe on the box rim (contact reorientation); ``cell sim shove --shoe NAME
+--gap 20 --out plan.png`` pushes a sole-up shoe into its partner on the simulated station and draws both
+footprints before and after in plan (hal.sim.plan_contact). Each prints the outcome; ``--seed`` samples the physical parameters (omit it for
 the catalogue means). An output ending in .gif is an animation, otherwise a PNG strip.
 """
 
@@ -39,7 +41,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     drop.add_argument("--second", action="store_true", help="with the first shoe already packed in the box")
     drop.add_argument("--box", default=None, help="box NAME|PATH (default: the shoe's default box)")
     drop.set_defaults(func=_drop)
-    for q in (top, drop):
+    shove = sub.add_parser("shove", help="a push that rolls a sole-up shoe into its partner lying beside it (plan view)")
+    shove.add_argument("--gap", type=float, default=20.0, help="mm between the two footprints before (default 20)")
+    shove.set_defaults(func=_shove)
+    for q in (top, drop, shove):
         q.add_argument("--shoe", required=True, help="shoe type NAME|PATH")
         q.add_argument("--seed", type=int, default=None, help="sample physical parameters with this seed")
         q.add_argument("--out", type=Path, default=None, help="write a PNG strip (or .gif animation) here")
@@ -66,6 +71,35 @@ def _report(args: argparse.Namespace, shoe: ShoeModel, result: sec.SectionResult
         print(json.dumps(outcome))
     else:
         print(describe(outcome))
+    return 0
+
+
+def _shove(args: argparse.Namespace) -> int:
+    from cell.bench.shoes_meet import push_into_partner
+
+    try:
+        meeting = push_into_partner(args.shoe, args.gap / 1000.0, seed=0 if args.seed is None else args.seed)
+    except (CatalogueError, ValueError) as exc:
+        print(f"error: {exc}")
+        return 2
+    pushed, partner = meeting.names
+    shoved = meeting.shoved
+    moved = (f"{partner} shoved {shoved['moved_mm']:.0f} mm, turned {shoved['turned_deg']:.1f} deg"
+             if shoved else f"{partner} not touched")
+    outcome: dict[str, object] = {"shoe": meeting.shoe_type, "experiment": f"push into the partner {args.gap:g} mm away",
+                                  "pushed_state": meeting.pushed_state, "shoved": shoved,
+                                  "gap_after_mm": round(meeting.gap_after * 1000, 1)}
+    if args.out is not None:
+        from hal.sim.pictures import save_plan
+
+        outcome["picture"] = str(save_plan(meeting.before, meeting.after, meeting.names, meeting.box_walls, args.out,
+                                           f"{meeting.shoe_type}: {pushed} pushed to {meeting.pushed_state}; {moved}"))
+    if args.json:
+        print(json.dumps(outcome))
+    else:
+        text = (f"{meeting.shoe_type}, {outcome['experiment']}: {pushed} ends {meeting.pushed_state}; {moved}; "
+                f"footprints {meeting.gap_after * 1000:.1f} mm apart after")
+        print(text + (f"\npicture: {outcome['picture']}" if "picture" in outcome else ""))
     return 0
 
 

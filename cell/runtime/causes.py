@@ -22,7 +22,6 @@ CAUSES: dict[str, str] = {
     "keypoints": "toe or heel not found on a detected shoe",
     "box_not_found": "the box was not found",
     "out_of_view": "a shoe partly out of the camera's view",
-    "above_rim": "a shoe in the box read above its rim",
     "perception_other": "perception unusable for another reason",
     "misread_count": "perception looked usable but counted the shoes wrong (bench: against the truth)",
     "misread_where": "a shoe read in the box that is not, or out of it (bench: against the truth)",
@@ -32,7 +31,7 @@ CAUSES: dict[str, str] = {
     "misread_size": "a shoe's W or H read over 20 mm off (bench: against the truth)",
     "goal_missed": "a skill ran but did not achieve its goal within its retries",
     "planner_refused": "a planner refused every way to do the next step",
-    "box_state": "a shoe in the box in a state no skill can change",
+    "box_state": "a shoe in the box in a state no skill of the tree can change (it has no take_out)",
     "no_step": "no step applies to what was perceived",
     "budget": "the pair's retry or step budget ran out",
     "confirmed_wrongly": "the tree confirmed a packed pair the simulator's checks reject",
@@ -81,8 +80,6 @@ def _perception_cause(text: str) -> str:
         return "box_not_found"
     if "toe or heel not found" in text:
         return "keypoints"
-    if "above the rim" in text:
-        return "above_rim"
     if "partly out of view" in text:
         return "out_of_view"
     return "perception_other"

@@ -95,6 +95,9 @@ class MotionRecord:
 class SimArm(_SimConnection, SupervisedArm, WatchdogArm):
     """A UR5e that executes joint trajectories in simulated time.
 
+    Its state's ``wrench`` is what a flange force sensor reads of the payload: the weight of the shoe
+    the gripper holds (``WorldHooks.payload_n``), straight down.
+
     ``execute`` blocks the caller until the motion ends; ``stop``, ``protective_stop`` and
     ``emergency_stop`` may be called from another thread and take effect at the next control cycle.
     A second ``execute`` while one runs is refused (:class:`CommandRefusedError`), never queued.
@@ -155,8 +158,10 @@ class SimArm(_SimConnection, SupervisedArm, WatchdogArm):
 
     def read_state(self) -> JointState:
         self._require()
+        weight = self.hooks.payload_n()  # outside the arm's lock: the world has its own
         with self._lock:
-            return JointState(tuple(self._q), tuple(self._qd), self._mode, self.clock.now())
+            return JointState(tuple(self._q), tuple(self._qd), self._mode, self.clock.now(),
+                              wrench=(0.0, 0.0, -weight, 0.0, 0.0, 0.0))
 
     def read_state_since(self, wall_s: float, timeout: float | None = None) -> JointState:
         """The state now: read directly, it is never older than the call (no stream to lag behind)."""

@@ -29,6 +29,9 @@ class WorldHooks(Protocol):
     def render(self) -> tuple[NDArray[np.uint8], NDArray[np.uint16]]:
         """Colour (HxWx3 uint8 RGB) and depth (HxW uint16 mm) of the camera's view now."""
 
+    def payload_n(self) -> float:
+        """Weight (N) of what the gripper holds now, 0.0 for nothing: what the flange's force sensor adds."""
+
 
 class EmptyWorld:
     """A table with nothing on it: motions do nothing, the gripper never holds, the camera sees the table."""
@@ -42,6 +45,9 @@ class EmptyWorld:
 
     def on_gripper(self, closed: bool, q: NDArray[np.float64]) -> bool:
         return False
+
+    def payload_n(self) -> float:
+        return 0.0
 
     def render(self) -> tuple[NDArray[np.uint8], NDArray[np.uint16]]:
         return self._color.copy(), self._depth.copy()

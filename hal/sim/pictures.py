@@ -1,4 +1,5 @@
-"""Pictures of section episodes: a PNG strip of frames (or a GIF) so people can see what the physics did."""
+"""Pictures of what the physics did: section episodes as a PNG strip of frames (or a GIF), shoes meeting
+on the table in plan view."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.patches import Polygon as PolygonPatch
+from numpy.typing import NDArray
 
 from domain.catalogue import ShoeModel
 from hal.sim.section import FINGER_LENGTH, NEST_SCALE, SectionPose, SectionResult, TraceFrame
@@ -105,4 +107,36 @@ def _save_gif(shoe: ShoeModel, result: SectionResult, out: Path, xlim: tuple[flo
         plt.close(fig)
     out.parent.mkdir(parents=True, exist_ok=True)
     images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / 30), loop=0)
+    return out
+
+
+def save_plan(before: tuple[NDArray[np.float64], ...], after: tuple[NDArray[np.float64], ...], names: tuple[str, ...],
+              walls: tuple[tuple[tuple[float, float], tuple[float, float]], ...], out: str | Path,
+              title: str = "") -> Path:
+    """Plan view (mm, table frame) of shoe footprints before (dashed outlines) and after (filled), and the box walls."""
+    out = Path(out)
+    fig, ax = plt.subplots(figsize=(5.0, 4.2))
+    colours = (UPPER_COLOUR, FIRST_COLOUR)
+    for (a, b) in walls:
+        ax.plot([a[0] * 1000, b[0] * 1000], [a[1] * 1000, b[1] * 1000], color="#555555", lw=2.0)
+    for i, (start, end, name) in enumerate(zip(before, after, names, strict=True)):
+        colour = colours[i % len(colours)]
+        ax.add_patch(PolygonPatch(start * 1000, closed=True, fill=False, ec=colour, ls="--", lw=1.2))
+        ax.add_patch(PolygonPatch(end * 1000, closed=True, fc=colour, ec="black", lw=0.8, alpha=0.85))
+        c0, c1 = start.mean(axis=0) * 1000, end.mean(axis=0) * 1000
+        if float(np.linalg.norm(c1 - c0)) > 2.0:
+            ax.annotate("", tuple(c1), tuple(c0), arrowprops={"arrowstyle": "->", "color": "crimson", "lw": 1.2})
+        ax.text(c1[0], c1[1], name, ha="center", va="center", fontsize=8)
+    points = np.vstack([*before, *after]) * 1000
+    lo, hi = points.min(axis=0) - 40, points.max(axis=0) + 40
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
     return out

@@ -43,6 +43,10 @@ class LockedHooks:
         with self._lock:
             return self.world.render()
 
+    def payload_n(self) -> float:
+        with self._lock:
+            return self.world.payload_n()
+
 
 class SimStation:
     """Simulated arm, gripper and camera on one clock and one world, connected and ready.

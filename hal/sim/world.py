@@ -48,6 +48,7 @@ from domain.scene import (
     state_roll,
 )
 from hal.robot import HOME_Q, RobotDescription, default_robot
+from hal.sim import plan_contact as pc
 from hal.sim import section as sec
 
 if TYPE_CHECKING:
@@ -70,7 +71,8 @@ GRASP_Z_BELOW, GRASP_Z_ABOVE = 0.05, 0.02
 """The TCP must be between top-surface - below and top-surface + above (m) to grasp."""
 RELEASE_JITTER = 0.002
 """Sd (m) of how the soft fingers shift a shoe sideways as they open."""
-FAULTS = ("slip", "topple_overshoot", "contact_wrong")
+FAULTS = ("slip", "topple_overshoot", "contact_wrong", "empty_grasp")
+GRAVITY = 9.81
 
 
 @dataclass
@@ -179,8 +181,20 @@ class CellWorld:
         shoe.position = np.array(pose.position)
         shoe.in_box = self._inside_box(shoe) if in_box is None else in_box
 
+    def rest_shoe(self, index: int, x: float, y: float, yaw: float, state: ShoeState,
+                  side: VisibleSide | None = None) -> None:
+        """Put shoe ``index`` at rest on the table in ``state``, its footprint centred at (x, y) (scenario set-up)."""
+        shoe = self._shoes[index]
+        placed = self._place(shoe.name, shoe.handedness, x, y, yaw, state, side)
+        shoe.rotation, shoe.position, shoe.in_box = placed.rotation, placed.position, False
+
+    def footprints(self) -> list[NDArray[np.float64]]:
+        """Each shoe's outline in plan (world xy corners of its convex footprint), in shoe order."""
+        return [self._plan_footprint(shoe).corners() for shoe in self._shoes]
+
     def inject(self, name: str) -> None:
-        """Arm a physical perturbation for the next matching event (see FAULTS)."""
+        """Arm a physical perturbation for the next matching event (see FAULTS; ``empty_grasp``: the next
+        close reports a hold although the fingers caught nothing, a false hold signal)."""
         if name not in FAULTS:
             raise ValueError(f"unknown fault {name!r}; known: {', '.join(FAULTS)}")
         self._faults.add(name)
@@ -212,7 +226,9 @@ class CellWorld:
         force = 0.0
         for i, shoe in enumerate(self._shoes):
             if not shoe.held:
+                before = (shoe.position.copy(), shoe.rotation.copy())
                 force = max(force, self._sweep(i, t, poses))
+                self._shove_others(i, before)
         return force
 
     def _tcp_poses(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -228,6 +244,10 @@ class CellWorld:
     def on_gripper(self, closed: bool, q: NDArray[np.float64]) -> bool:
         tcp = self.robot.tcp_pose(np.asarray(q, dtype=float), self._data)
         if closed:
+            if self._held is None and "empty_grasp" in self._faults:  # the hold signal lies: nothing is held
+                self._faults.discard("empty_grasp")
+                self.events.append({"event": "empty_grasp"})
+                return True
             if self._held is None:
                 index = self._graspable(tcp)
                 if index is not None:
@@ -240,6 +260,10 @@ class CellWorld:
             self._carry(tcp)
             self._release()
         return False
+
+    def payload_n(self) -> float:
+        """The held shoe's weight (N), 0.0 with nothing in the gripper."""
+        return self.shoe_model.mass * GRAVITY if self._held is not None else 0.0
 
     def render(self) -> tuple[NDArray[np.uint8], NDArray[np.uint16]]:
         if self._renderer is None:
@@ -299,6 +323,7 @@ class CellWorld:
         index, self._held, self._grip = self._held, None, None
         shoe = self._shoes[index]
         shoe.held = False
+        released_at = (shoe.position.copy(), shoe.rotation.copy())
         frame = self._section_frame(shoe)
         start = self._section_pose(shoe, frame)
         start = replace(start, y=start.y + float(self._rng.normal(0.0, RELEASE_JITTER)))
@@ -327,6 +352,59 @@ class CellWorld:
         shoe.in_box = self._inside_box(shoe)
         self.events.append({"event": "release", "shoe": shoe.name, "state": result.label,
                             "placement": result.placement, "in_box": shoe.in_box})
+        if not shoe.in_box:
+            self._shove_others(index, released_at)
+
+    # ------------------------------------------------------------------------------ shoes meeting in plan
+
+    def _plan_footprint(self, shoe: _Shoe, pose: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+                        ) -> pc.Footprint:
+        """The shoe's outline in plan (where it is, or at ``pose`` = (position, rotation))."""
+        position, rotation = (shoe.position, shoe.rotation) if pose is None else pose
+        hull = np.array(self.shoe_model.outline)
+        half = self.shoe_model.length / 2
+        local = np.vstack([np.column_stack([np.full(len(hull), sx), hull[:, 0], hull[:, 1]]) for sx in (-half, half)])
+        points = local @ rotation.T + position
+        x = rotation[:, 0]
+        return pc.Footprint.of_points(points[:, :2], math.atan2(x[1], x[0]), self.shoe_model.mass,
+                                      self.shoe_model.upper_friction.mean)
+
+    def box_walls(self) -> list[pc.Segment]:
+        """The box's outer walls in plan: what a shoe pushed across the table stops against."""
+        c = np.asarray(self.box.center, dtype=float)[:2]
+        bx, by = np.asarray(self.box.x_axis, dtype=float)[:2], np.asarray(self.box.y_axis, dtype=float)[:2]
+        hx, hy = self.box.size[0] / 2 + self.box.wall, self.box.size[1] / 2 + self.box.wall
+        corners = [c + sx * hx * bx + sy * hy * by for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+        return [((float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
+                for a, b in zip(corners, corners[1:] + corners[:1], strict=True)]
+
+    def _shove_others(self, index: int, before: tuple[NDArray[np.float64], NDArray[np.float64]]) -> None:
+        """Shoe ``index`` moved from ``before`` (position, rotation) to where it is: every other table shoe
+        it ran into on the way is pushed and turned by the plan-view contact (hal.sim.plan_contact)."""
+        moved = self._shoes[index]
+        if moved.in_box:  # inside its walls the section physics holds it (with the first shoe, if any)
+            return
+        if np.allclose(moved.position, before[0], atol=1e-6) and np.allclose(moved.rotation, before[1], atol=1e-9):
+            return
+        others = [j for j, s in enumerate(self._shoes) if j != index and not s.held and not s.in_box]
+        if not others:
+            return
+        start = self._plan_footprint(moved, before).pose
+        result = pc.shove(self._plan_footprint(moved), start,
+                          [self._plan_footprint(self._shoes[j]) for j in others], self.box_walls())
+        for j, move in ((index, result.moving), *zip(others, result.others, strict=True)):
+            if move.distance < 5e-4 and abs(move.dyaw) < 1e-3:
+                continue
+            shoe = self._shoes[j]
+            centre = self._plan_footprint(shoe).pose
+            turn = rotation_z(move.dyaw)
+            pivot = np.array([centre.x, centre.y, 0.0])
+            shoe.position = pivot + turn @ (shoe.position - pivot) + np.array([move.dx, move.dy, 0.0])
+            shoe.rotation = turn @ shoe.rotation
+            shoe.in_box = self._inside_box(shoe)
+            self.events.append({"event": "blocked" if j == index else "shoved", "shoe": shoe.name, "by": moved.name,
+                                "moved_mm": round(move.distance * 1e3, 1),
+                                "turned_deg": round(math.degrees(move.dyaw), 1) + 0.0})
 
     # ------------------------------------------------------------------------------ section frames
 

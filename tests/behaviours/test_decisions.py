@@ -6,6 +6,7 @@ import itertools
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
+import numpy as np
 import pytest
 
 from behaviours import decisions as d
@@ -92,18 +93,37 @@ STATES = [(ShoeState.TOP, None), (ShoeState.SIDE, INSIDE), (ShoeState.SIDE, OUTS
 
 
 @pytest.mark.parametrize("contact", [True, False])
-def test_every_situation_with_a_valid_box_reaches_packed_or_is_explained(
+def test_every_situation_reaches_packed_taking_a_misplaced_shoe_out_first(
         contact: bool, pack_params: Callable[..., PackParams]) -> None:
     p = pack_params(use_contact=contact)
     for in_box in (0, 1, 2):
         for states in itertools.product(STATES, repeat=2):
             s = sit(*states[in_box:], box=tuple(states[:in_box]))
             path = d.plan_path(s, p)
-            if d.box_valid(s) and len(s.box) < 2:
-                assert path is not None and len(path) <= 5, (in_box, states)
-            elif not d.is_packed(s):
-                assert path is None and d.decide(s, p) is None
-                assert "box holds" in d.explain(s, p)
+            assert path is not None, (in_box, states)
+            if d.is_packed(s):
+                assert path == []
+            elif d.box_valid(s):
+                assert 1 <= len(path) <= 5 and d.TAKE_OUT not in [step.skill for step in path], (in_box, states)
+            else:  # at most two shoes out (both misplaced), then the pair from the table
+                takes = [step.skill for step in path].count(d.TAKE_OUT)
+                assert path[0].skill == d.TAKE_OUT and 1 <= takes <= 2 and len(path) <= 6, (in_box, states)
+                assert "box holds" in d.explain(s, p)  # what a tree without take_out reports
+
+
+def test_take_out_leaves_the_first_shoe_where_it_belongs(pack_params: Callable[..., PackParams]) -> None:
+    """Of two side shoes showing the same side, the one farther from P_B (the second placed) comes out;
+    a shoe not on its side comes out before any side shoe."""
+    first = d.ShoeView(ShoeState.SIDE, INSIDE, in_box=True, index=0, from_first_spot=0.07)
+    second = d.ShoeView(ShoeState.SIDE, INSIDE, in_box=True, index=1, from_first_spot=0.15)
+    step = d.decide(d.Situation(box=(first, second)), pack_params())
+    assert step is not None and step.skill == d.TAKE_OUT and step.shoe is second
+    upright = d.ShoeView(ShoeState.TOP, None, in_box=True, index=1, from_first_spot=0.02)
+    step = d.decide(d.Situation(box=(first, upright)), pack_params())
+    assert step is not None and step.shoe is upright
+    after = d.ideal_outcome(d.Situation(box=(first, upright)), step)
+    assert after.box == (first,) and [s.state for s in after.table] == [ShoeState.TOP]
+    assert not any(s.in_box for s in after.table)
 
 
 def test_step_for_refuses_a_skill_that_does_not_apply(pack_params: Callable[..., PackParams]) -> None:
@@ -142,3 +162,88 @@ def test_a_partner_on_its_side_still_decides_the_side_whichever_way_that_rolls(
     bottom = d.ShoeView(ShoeState.BOTTOM, None, False, 0, 0.1, (0.0, 0.0), (0.0, -1.0))
     side = d.ShoeView(ShoeState.SIDE, INSIDE, False, 1, 0.2, (0.0, 0.2), (1.0, 0.0))
     assert d.step_for(d.PUSH, d.Situation((bottom, side)), pack_params()).want_visible is OUTSIDE  # rolls towards it
+
+
+def test_a_retry_takes_the_other_shoe_when_either_would_do_and_says_which_retry_it_is(
+        pack_params: Callable[..., PackParams]) -> None:
+    from behaviours.world_model import Miss
+    from skills.retry import MissKind, Retry
+
+    near = d.ShoeView(ShoeState.TOP, index=0, box_distance=0.2, xy=(0.60, -0.10))
+    far = d.ShoeView(ShoeState.TOP, index=1, box_distance=0.4, xy=(0.40, -0.30))
+    both_top = d.Situation(table=(near, far))
+    first = d.step_for(d.TOPPLE_TOP, both_top, pack_params())
+    assert first.shoe is near and first.retry is None
+    missed = (Miss(d.TOPPLE_TOP, (0.605, -0.098), MissKind.UNCHANGED),)
+    again = d.step_for(d.TOPPLE_TOP, both_top, pack_params(), misses=missed)
+    assert again.shoe is far and again.retry == Retry(1, MissKind.UNCHANGED)
+    other_skill = (Miss(d.PUSH, (0.605, -0.098), MissKind.UNCHANGED),)
+    assert d.step_for(d.TOPPLE_TOP, both_top, pack_params(), misses=other_skill) == first
+
+
+def test_a_free_side_turns_the_other_way_after_two_tries_that_left_the_shoe_as_it_was(
+        pack_params: Callable[..., PackParams]) -> None:
+    from behaviours.world_model import Miss
+    from skills.retry import MissKind
+
+    bottom = d.ShoeView(ShoeState.BOTTOM, index=0, xy=(0.5, -0.2))
+    top = d.ShoeView(ShoeState.TOP, index=1, xy=(0.4, 0.0))
+    sit = d.Situation(table=(bottom, top))
+    free = d.step_for(d.PUSH, sit, pack_params()).want_visible
+    once = (Miss(d.PUSH, bottom.xy, MissKind.UNCHANGED),)
+    assert d.step_for(d.PUSH, sit, pack_params(), misses=once).want_visible is free
+    twice = once * 2
+    turned = d.step_for(d.PUSH, sit, pack_params(), misses=twice)
+    assert free is not None and turned.want_visible is free.opposite() and turned.retry is not None
+    # with its partner on its side the side is the pair's, whatever the misses
+    side = d.ShoeView(ShoeState.SIDE, INSIDE, index=1, xy=(0.4, 0.0))
+    forced = d.Situation(table=(bottom, side))
+    assert d.step_for(d.PUSH, forced, pack_params(), misses=twice).want_visible is OUTSIDE
+
+
+def test_a_miss_is_judged_by_the_shoe_found_where_the_step_acted(pack_params: Callable[..., PackParams]) -> None:
+    from behaviours.world_model import PendingStep
+    from skills.retry import MissKind
+
+    pending = PendingStep("push(bottom->inside)", 3, d.PUSH, (0.5, -0.2), "bottom")
+    still = d.Situation(table=(d.ShoeView(ShoeState.BOTTOM, xy=(0.51, -0.2)),))
+    assert d.miss_kind(still, pending) is MissKind.UNCHANGED
+    wrong_face = d.Situation(table=(d.ShoeView(ShoeState.SIDE, OUTSIDE, xy=(0.52, -0.17)),))
+    assert d.miss_kind(wrong_face, pending) is MissKind.OVERDONE
+    rolled_away = d.Situation(table=(d.ShoeView(ShoeState.BOTTOM, xy=(0.7, -0.2)),))
+    assert d.miss_kind(rolled_away, pending) is MissKind.OVERDONE
+
+
+def test_a_lone_shoe_lying_the_second_shoes_way_round_is_taken_out(pack_params: Callable[..., PackParams]) -> None:
+    """Its sole to wall C (a contact drop that knocked the first shoe out and stayed in): no second shoe can
+    be placed beside it, so the box is no valid first shoe and the shoe comes out."""
+    wrong_way = d.ShoeView(ShoeState.SIDE, OUTSIDE, in_box=True, sole_to_c=True)
+    table = d.ShoeView(ShoeState.SIDE, INSIDE, index=0, xy=(0.5, -0.2))
+    sit = d.Situation(table=(table,), box=(wrong_way,))
+    assert not d.box_valid(sit) and d.misplaced_in_box(sit) is wrong_way
+    step = d.decide(sit, pack_params())
+    assert step is not None and step.skill == d.TAKE_OUT
+    right_way = replace(wrong_way, sole_to_c=False)
+    assert d.box_valid(d.Situation(table=(table,), box=(right_way,)))
+    packed = d.Situation(box=(replace(table, in_box=True), wrong_way))  # the second shoe lies so: packed
+    assert d.is_packed(packed) and d.misplaced_in_box(packed) is None
+
+
+def test_a_box_shoe_with_its_sole_to_wall_c_is_seen_so_from_its_keypoints() -> None:
+    from domain.scene import BoxPlacement, Handedness, SceneSnapshot, ShoeInScene, ShoePose, ShoeSize
+    from perception.oracle import oracle_perception
+
+    box = BoxPlacement((0.55, 0.27, 0.0), 0.0, (0.30, 0.22, 0.11))
+    size = ShoeSize(0.281, 0.10, 0.11)
+
+    def boxed(visible: VisibleSide, yaw: float) -> ShoeInScene:
+        pose = ShoePose.on_table(0.55, 0.27, yaw, ShoeState.SIDE, visible, Handedness.LEFT, z=size.width / 2)
+        return ShoeInScene("left", Handedness.LEFT, "sports", size, pose, ShoeState.SIDE, visible, in_box=True)
+
+    ways = set()
+    for visible in (INSIDE, OUTSIDE):
+        for yaw in (0.0, np.pi):
+            perception = oracle_perception(SceneSnapshot(0.0, box, "sports", (boxed(visible, yaw),)))
+            (view,) = d.situation_from(perception).box
+            ways.add(view.sole_to_c)
+    assert ways == {True, False}  # half the ways a side shoe can lie put its sole to wall C

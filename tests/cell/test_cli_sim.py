@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import pytest
 
@@ -22,3 +23,22 @@ def test_json_keeps_the_exact_outcome(capsys: pytest.CaptureFixture[str]) -> Non
     outcome = json.loads(capsys.readouterr().out)
     assert outcome["placement"] in ("table", "in_box", "on_edge", "fell_off")
     assert isinstance(outcome["roll_deg"], float) and isinstance(outcome["time_s"], float)
+
+
+def test_a_push_into_the_partner_shoves_it_and_draws_both_footprints(
+        capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    out = tmp_path / "shove.png"
+    assert main(["sim", "shove", "--shoe", "sports", "--gap", "20", "--json", "--out", str(out)]) == 0
+    outcome = json.loads(capsys.readouterr().out)
+    assert outcome["pushed_state"] == "side"
+    assert outcome["shoved"]["shoe"] == "right" and outcome["shoved"]["moved_mm"] > 10  # pushed, not overlapped
+    assert outcome["gap_after_mm"] > -4.0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_shove_far_from_the_partner_leaves_it_and_a_type_without_a_bottom_state_is_refused(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", "shove", "--shoe", "sports", "--gap", "150"]) == 0
+    assert "right not touched" in capsys.readouterr().out
+    assert main(["sim", "shove", "--shoe", "leather"]) == 2
+    assert "no stable bottom state" in capsys.readouterr().out

@@ -65,11 +65,44 @@ def test_fault_names_and_steps_are_parsed_and_bad_ones_named() -> None:
                                                       ("gripper_no_close", "side+side-io", 1),
                                                       ("contact_wrong", "top+side", 3)])
 def test_a_physical_fault_is_recovered_by_the_tree_with_a_retry(fault: str, combo: str, seed: int) -> None:
-    """(A contact drop that bounces out top-up in the box cannot be recovered, "it needs a hand": seed 1.)"""
     summaries, injector, machine, _ = _run(_station(seed=seed), fault, combo, seed)
     assert [f.name for f in injector.fired] == [fault]
     assert summaries[0]["success"] and summaries[0]["retries"] >= 1
     assert machine.state is State.COMPLETE
+
+
+def test_a_false_hold_signal_is_caught_by_the_missing_weight_and_the_pick_retried() -> None:
+    summaries, injector, machine, _ = _run(_station(seed=1), "empty_grasp", "side+side-io")
+    assert [f.name for f in injector.fired] == ["empty_grasp"]
+    first = summaries[0]["steps"][0]
+    assert (first["skill"], first["result"]) == ("place_first", "postcondition_failure")
+    assert "lift the shoe" in first["message"] and "holds nothing" in first["message"]  # caught at the lift
+    assert summaries[0]["success"] and machine.state is State.COMPLETE
+
+
+def test_a_contact_drop_that_bounces_top_up_into_the_box_is_taken_out_and_dropped_again() -> None:
+    """Seed 1: the slippery, bouncy drop leaves the second shoe top-up in the box, which no reorientation
+    reaches; the tree takes it out onto the table and drops it over the rim again."""
+    summaries, injector, machine, _ = _run(_station(seed=1), "contact_wrong", "top+side")
+    assert [(f.name, f.skill) for f in injector.fired] == [("contact_wrong", "contact_place")]
+    steps = [s["skill"] for s in summaries[0]["steps"]]
+    assert steps == ["place_first", "contact_place", "take_out", "contact_place"], steps
+    assert summaries[0]["success"] and machine.state is State.COMPLETE
+
+
+def test_an_emergency_stop_during_a_take_out_aborts_with_no_motion_after_it() -> None:
+    station = _station(seed=1)
+    injector = FaultInjector(parse_faults(["contact_wrong", "estop@3"]), seed=1).attach(station)
+    machine = CellStateMachine()
+    runtime = CellRuntime(station, load_tree("sports"), machine, quiet=True, faults=injector, pair_timeout_s=60)
+    try:
+        summaries = runtime.run(1, "top+side", 1)
+    finally:
+        station.close()
+    assert [(f.name, f.skill) for f in injector.fired] == [("contact_wrong", "contact_place"), ("estop", "take_out")]
+    assert machine.state is State.ABORTED and not summaries[0]["success"]
+    assert [(s["skill"], s["result"]) for s in summaries[0]["steps"]][-1] == ("take_out", "canceled")
+    assert injector.motions.after(injector.stops[0][1]) == 0
 
 
 def test_a_topple_overshoot_fires_at_the_topple_and_the_pair_still_packs() -> None:

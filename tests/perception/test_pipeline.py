@@ -19,7 +19,7 @@ from domain.scene import (
 from hal.messages import D415_COLOR_640x480, RgbdFrame
 from hal.sim.render import Renderer
 from perception.evaluate import evaluate_synthetic
-from perception.pipeline import RIM_CLEARANCE_M, SHIPPED_WEIGHTS, Perceiver, shoes_above_rim
+from perception.pipeline import RIM_CLEARANCE_M, SHIPPED_WEIGHTS, Perceiver, unseat_above_rim
 from perception.synth import nominal_size
 
 BOX = BoxPlacement(DEFAULT_BOX_CENTER, 0.0, (0.33, 0.21, 0.12))
@@ -82,18 +82,75 @@ def test_shoe_in_the_box_is_reported_there(perceiver: Perceiver) -> None:
 
 
 def test_a_shoe_in_the_box_above_its_rim_is_not_packed(perceiver: Perceiver) -> None:
-    """Resting on a wall after a contact drop caught the rim: the pair must not pass as packed."""
+    """Resting on a wall after a contact drop caught the rim: the pair must not pass as packed, and the
+    shoe is not lost either: it comes back as a shoe to place again."""
     inside = _shoe("left", Handedness.LEFT, DEFAULT_BOX_CENTER[0], DEFAULT_BOX_CENTER[1] + 0.03, 0.0,
                    ShoeState.SIDE, VisibleSide.OUTSIDE)
     result = perceiver.perceive(_frame(inside, PAIR[1]))
     assert result.box is not None and len(result.shoes_in_box) == 1
     lying = result.shoes_in_box[0]
-    assert not shoes_above_rim([lying], result.box)  # lying on the floor, below the rim
+    assert unseat_above_rim([lying], result.box) == ([lying], [], [])  # on the floor, below the rim
     rim = result.box.size[2]
     tilted = replace(lying, height=rim + RIM_CLEARANCE_M + 0.03)
-    (problem,) = shoes_above_rim([lying, tilted], result.box)
-    assert "50 mm above the rim" in problem
-    assert "not fully in the box" in problem
+    seated, unseated, (note,) = unseat_above_rim([lying, tilted], result.box)
+    assert seated == [lying] and unseated == [tilted]  # given back to be placed again, not a packed shoe
+    assert "50 mm above the rim" in note
+    assert "not fully in the box" in note
+
+
+class _BlindToEnds:
+    """The network, but it finds no toe or heel (as on a slim shoe half hidden by the wall and its partner)."""
+
+    def __init__(self, model: object) -> None:
+        self.model = model
+        self.size = model.size  # type: ignore[attr-defined]
+        self.threshold = model.threshold  # type: ignore[attr-defined]
+
+    def __call__(self, crops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        kp, conf = self.model(crops)  # type: ignore[operator]
+        conf = np.array(conf, copy=True)
+        conf[:, [0, 1]] = 0.0  # toe, heel
+        return kp, conf
+
+
+def test_a_shoe_in_the_box_whose_ends_vanish_keeps_its_pose_while_it_lies_still() -> None:
+    """Tracked from frame to frame (after expect_pair), a box shoe the network now misses keeps the pose of
+    the last frame's shoe it lies within; moved, or perceived without the pair's track, it is a problem."""
+    from domain.catalogue import load_shoe
+    from perception.prior import ShoePrior
+
+    inside = _shoe("left", Handedness.LEFT, DEFAULT_BOX_CENTER[0], DEFAULT_BOX_CENTER[1] + 0.03, 0.0,
+                   ShoeState.SIDE, VisibleSide.OUTSIDE)
+    frame = _frame(inside, PAIR[1])
+    tracked = Perceiver()
+    tracked.expect_pair(ShoePrior.from_model(load_shoe("sports")))
+    first = tracked.perceive(frame)
+    assert first.ok and len(first.shoes_in_box) == 1, first.problems
+    tracked.model = _BlindToEnds(tracked.model)  # type: ignore[assignment]
+    again = tracked.perceive(frame)
+    assert len(again.shoes_in_box) == 1 and not any("in the box" in p for p in again.problems), again.problems
+    assert again.shoes_in_box[0].state is first.shoes_in_box[0].state
+    np.testing.assert_allclose(again.shoes_in_box[0].keypoints, first.shoes_in_box[0].keypoints)
+    assert any("pose is kept" in n for n in again.notes)
+    assert any("toe or heel not found" in p for p in again.problems)  # the table shoe has no such memory
+    moved = replace(inside, pose=ShoePose.on_table(DEFAULT_BOX_CENTER[0], DEFAULT_BOX_CENTER[1] - 0.04, 0.0,
+                                                   ShoeState.SIDE, VisibleSide.OUTSIDE, Handedness.LEFT))
+    after_move = tracked.perceive(_frame(moved, PAIR[1]))
+    assert not after_move.shoes_in_box and not after_move.ok
+    untracked = Perceiver(model=tracked.model)  # type: ignore[arg-type]
+    # Seen whole last frame, a sliver now (the wall and its partner hide the rest): the whole view's pose.
+    import cv2
+
+    sighted = Perceiver()
+    sighted.expect_pair(ShoePrior.from_model(load_shoe("sports")))
+    whole = sighted.perceive(frame)
+    (mask, remembered), = sighted.in_box
+    sighted.in_box = [(cv2.dilate(mask.astype(np.uint8), np.ones((41, 41), np.uint8)) > 0, remembered)]
+    sliver = sighted.perceive(frame)
+    assert any("of its last view" in n and "pose is kept" in n for n in sliver.notes), sliver.notes
+    np.testing.assert_allclose(sliver.shoes_in_box[0].keypoints, whole.shoes_in_box[0].keypoints)
+    alone = untracked.perceive(frame)
+    assert not alone.shoes_in_box and any("toe or heel not found" in p for p in alone.problems)
 
 
 def _problems(perceiver: Perceiver, frame: object) -> str:

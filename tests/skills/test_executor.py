@@ -70,6 +70,42 @@ def test_a_grasp_that_holds_nothing_ends_the_plan(
     assert ROBOT.tcp_pose(np.array(arm.read_state().q))[2, 3] < shoe.height
 
 
+class _HoldSignalWorld(EmptyWorld):
+    """Every close reports a hold; the flange feels ``weight_n`` while closed (0.0: the hold signal lies)."""
+
+    def __init__(self, weight_n: float) -> None:
+        super().__init__()
+        self.weight_n = weight_n
+        self.closed = False
+
+    def on_gripper(self, closed: bool, q: np.ndarray) -> bool:
+        self.closed = closed
+        return closed
+
+    def payload_n(self) -> float:
+        return self.weight_n if self.closed else 0.0
+
+
+def test_a_lift_that_feels_no_shoe_ends_the_plan_before_the_transfer(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
+    ctx, (shoe,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
+    plan = plan_place_first(ctx, shoe)
+    results = {}
+    for weight in (0.0, 2.4):  # a hold signal on air; a 245 g shoe
+        world = _HoldSignalWorld(weight)
+        arm = SimArm(ROBOT, world, SimClock(math.inf))
+        arm.connect()
+        gripper = SimGripper(world, arm, settle_s=0.0)
+        gripper.connect()
+        results[weight] = execute_plan(plan, arm, gripper)
+        if weight == 0.0:  # stopped right after the lift, above where it grasped: nothing went to the box
+            lift_end = next(m for m in plan.steps if isinstance(m, ArmMotion) and m.purpose == "lift the shoe")
+            np.testing.assert_allclose(arm.read_state().q, lift_end.segment.q[-1], atol=1e-6)
+    assert results[0.0].status is SkillStatus.POSTCONDITION_FAILURE
+    assert "feels 0.0 N of load" in results[0.0].message and "holds nothing" in results[0.0].message
+    assert results[2.4].ok, results[2.4].message
+
+
 def test_an_arm_that_moved_since_planning_is_refused_before_motion() -> None:
     arm, gripper = _devices()
     plan = _move_plan(HOME + 0.05, HOME + 0.2)

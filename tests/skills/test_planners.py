@@ -221,12 +221,15 @@ def test_every_registry_record_plans_its_own_skill_from_its_own_params_type(
     named as the skill, for a shoe in the state the record says it takes."""
     tree = {"speed_scale": 0.5, "grip_pressure": 0.7, "contact_offset_m": 0.012, "side_topple": "paper"}
     assert set(SKILLS) == {"push", "topple_side", "topple_top", "place_first", "place_second", "contact_place",
-                           "go_home"}
+                           "take_out", "go_home"}
     for name, spec in SKILLS.items():
         state = spec.state or ShoeState.SIDE
         second = spec.selection is Selection.LAST_INTO_BOX
         side = None if state is not ShoeState.SIDE else VisibleSide.INSIDE if second else VisibleSide.OUTSIDE
-        if second:  # a right shoe showing the side opposite the first one's (test_second_shoe_needs_...)
+        if spec.selection is Selection.MISPLACED_IN_BOX:  # any shoe in the box will do
+            ctx, (shoe,) = context(shoe_in_scene(state, side, x=0.55, y=0.27, yaw=0.0))
+            first_x = None
+        elif second:  # a right shoe showing the side opposite the first one's (test_second_shoe_needs_...)
             ctx, (shoe,) = context(shoe_in_scene(state, side, Handedness.RIGHT, yaw=-2.0))
             ctx1, (left,) = context(shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
             first_x = first_shoe_x_axis(plan_place_first(ctx1, left))
@@ -237,9 +240,10 @@ def test_every_registry_record_plans_its_own_skill_from_its_own_params_type(
         params = spec.params_from(tree)
         assert isinstance(params, spec.params_type)
         assert params.speed_scale == 0.5, name  # every planner gets the tree's speed
-        plan = spec.plan(ctx, SkillRequest(None if spec.state is None else shoe, want, first_x), params)
+        plan = spec.plan(ctx, SkillRequest(None if spec.selection is Selection.NONE else shoe, want, first_x), params)
         assert plan.skill == name
-        assert plan.expected_state is spec.outcome.state, name
+        assert plan.expected_state is (spec.outcome.state or (None if spec.state is None and spec.selection is
+                                                              Selection.NONE else shoe.state)), name
 
 
 def test_a_record_that_needs_a_shoe_refuses_a_request_without_one(

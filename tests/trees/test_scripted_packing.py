@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import py_trees
@@ -26,6 +27,7 @@ if TYPE_CHECKING:
 
 Status = py_trees.common.Status
 COMBOS = COMBINATIONS  # every combination the paper's toppling tables count
+TREES = Path(__file__).resolve().parents[2] / "trees" / "data"
 
 
 @pytest.fixture
@@ -120,6 +122,33 @@ def test_topple_without_effect_is_retried_and_counted(run: RunTree, fake_world: 
     assert progress.retries == 1 and progress.toppling_count == 2
 
 
+def test_a_topple_without_effect_is_retried_on_the_other_shoe_then_harder(
+        run: RunTree, fake_world: type[FakeWorld]) -> None:
+    """top+top: either shoe will do, so the retry takes the other one; the third try is the second retry,
+    planned harder (skills.retry) because the last one left its shoe as it was."""
+    from skills.retry import MissKind, Retry
+
+    world = fake_world.of("top+top", faults={0: no_effect, 1: no_effect})
+    root, progress, skills = run(world)
+    assert root.status == Status.SUCCESS and world.packed, progress.failure
+    topples = [s for s in skills.planned if s.skill == decisions.TOPPLE_TOP]
+    assert len(topples) == 3 and topples[0].shoe is not None and topples[1].shoe is not None
+    assert topples[0].shoe.xy != topples[1].shoe.xy  # the other shoe
+    assert [t.retry for t in topples] == [None, Retry(1, MissKind.UNCHANGED), Retry(2, MissKind.UNCHANGED)]
+
+
+def test_a_push_that_twice_leaves_the_shoe_sole_up_tries_the_other_face(
+        run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("top+bottom", faults={0: no_effect, 1: no_effect})
+    root, progress, skills = run(world)
+    assert root.status == Status.SUCCESS and world.packed, progress.failure
+    pushes = [s for s in skills.planned if s.skill == decisions.PUSH]
+    assert len(pushes) == 3
+    assert pushes[0].want_visible is pushes[1].want_visible
+    assert pushes[2].want_visible is not None and pushes[2].want_visible is pushes[0].want_visible.opposite()
+    assert [m.kind for m in progress.misses] == ["unchanged", "unchanged"]
+
+
 def test_first_shoe_dropped_on_the_table_is_picked_again(run: RunTree, fake_world: type[FakeWorld]) -> None:
     world = fake_world.of("top+side", faults={0: dropped_on_table})
     root, progress, _ = run(world)
@@ -135,12 +164,40 @@ def test_contact_drop_that_falls_back_on_the_table_is_tried_again(run: RunTree, 
     assert [s.skill for s in progress.steps][-2:] == ["contact_place", "contact_place"]
 
 
-def test_contact_drop_landing_bottom_in_the_box_fails_with_a_reason_and_goes_home(
+def contact_lands_same_side_in_box(world: FakeWorld, shoe: Shoe, step: decisions.Step) -> None:
+    shoe.state, shoe.visible, shoe.in_box = ShoeState.SIDE, world.box_order[0].visible, True
+
+
+def test_contact_drop_landing_bottom_in_the_box_is_taken_out_and_packed(
         run: RunTree, fake_world: type[FakeWorld]) -> None:
     world = fake_world.of("top+side", faults={1: contact_lands_bottom_in_box})
     root, progress, skills = run(world)
+    assert root.status == Status.SUCCESS and world.packed, progress.failure
+    assert [s.skill for s in progress.steps] == ["place_first", "contact_place", "take_out", "push", "place_second"]
+    assert skills.planned[2].shoe is not None and skills.planned[2].shoe.state is ShoeState.BOTTOM
+    assert progress.retries == 1  # the contact drop missed; taking the shoe out is the recovery, not a retry
+
+
+def test_a_second_shoe_showing_the_first_ones_side_is_taken_out_and_toppled(
+        run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("top+side", faults={1: contact_lands_same_side_in_box})
+    root, progress, _ = run(world)
+    assert root.status == Status.SUCCESS and world.packed, progress.failure
+    assert [s.skill for s in progress.steps][1:4] == ["contact_place", "take_out", "topple_side"]
+
+
+def test_a_tree_without_take_out_leaves_a_misplaced_shoe_for_a_hand_and_goes_home(
+        run: RunTree, fake_world: type[FakeWorld], tmp_path: Path) -> None:
+    lines = (TREES / "packing.yaml").read_text().splitlines(keepends=True)
+    kept = [line for line in lines if line.strip() != "- subtree: recovery_stage"]
+    assert len(kept) == len(lines) - 1
+    (tmp_path / "packing.yaml").write_text("".join(kept))
+    (tmp_path / "no_take_out.yaml").write_text((TREES / "sports.yaml").read_text())
+    world = fake_world.of("top+side", faults={1: contact_lands_bottom_in_box})
+    root, progress, skills = run(world, tree=str(tmp_path / "no_take_out.yaml"))
     assert root.status == Status.FAILURE
-    assert "box holds" in (progress.failure or "")
+    assert "box holds" in (progress.failure or "") and "needs a hand" in (progress.failure or "")
+    assert decisions.TAKE_OUT not in [s.skill for s in skills.planned]
     assert skills.planned[-1].skill == decisions.GO_HOME
 
 

@@ -41,6 +41,7 @@ subtrees:
                 name: Next step
                 memory: true
                 children:
+                  - subtree: recovery_stage
                   - subtree: placement_stage
                   - subtree: pre_placement_stage
                   - sequence:
@@ -49,6 +50,14 @@ subtrees:
                       children:
                         - condition: {name: "No step applies?", check: no_step_applies}
                         - give_up: {name: Give up}
+
+  recovery_stage:
+    sequence:
+      name: Misplaced shoe out of the box
+      memory: true
+      children:
+        - condition: {name: "Box holds a misplaced shoe?", check: box_misplaced}
+        - skill: {name: Take out, skill: take_out}
 
   placement_stage:
     selector:

@@ -20,8 +20,6 @@ def _failed(failure: str, **extra: Any) -> dict[str, Any]:
     ("perception failed 3 times in a row: shoe at pixels (1, 2, 3, 4): toe or heel not found (confidence toe 0.10, "
      "heel 0.70)", "keypoints"),
     ("perception failed 3 times in a row: box not found", "box_not_found"),
-    ("perception failed 3 times in a row: shoe in the box at pixels (1, 2, 3, 4) reaches 31 mm above the rim",
-     "above_rim"),
     ("perception failed 3 times in a row: a shoe is partly out of view at pixels (0, 1, 2, 3) (no pose given)",
      "out_of_view"),
     ("perception failed 3 times in a row: colour image is black (camera covered, lights off or no image)",

@@ -1,0 +1,166 @@
+"""take_out: lift a shoe out of the box and set it down on the table just as it was held.
+
+A shoe that lies in the box in a way the pair cannot keep (on its sole or sole up, or showing the
+same side as the other shoe) does not end the pair: taken out, it is a table shoe like any other,
+which the packing planner reorients and places again. The gripper neither turns nor rolls it on the
+way, so it lands in the state it had, showing the same side (the registry's outcome: state and side
+kept); where it lands is the free spot of the table's work area with the most room around it, since
+the next step is usually a topple, which needs room beside the shoe.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from domain.perceived import PerceivedBox, PerceivedShoe, Perception
+from domain.scene import SHOE_AREA
+from skills.checks import DEFAULT_CHECKS, CheckConfig
+from skills.geometry import validate_box, validate_shoe
+from skills.params import PickPlaceParams
+from skills.pick import add_pick
+from skills.place import add_place, transfer_height
+from skills.plan import MotionPlan, PlanBuilder, SkillContext
+from skills.results import SkillPlanningError, planning
+
+
+@dataclass(frozen=True)
+class TakeOutParams(PickPlaceParams):
+    """Where on the table a shoe taken out of the box may be set down, and how much room it needs."""
+
+    work_area: tuple[tuple[float, float], tuple[float, float]] = SHOE_AREA
+    """(x_min, x_max), (y_min, y_max) of the set-down point: table the camera sees whole and the arm reaches."""
+    clearance: float = 0.04
+    """Least gap between the set-down shoe's footprint and any other shoe's or the box's."""
+    grid: int = 7
+    """Candidate spots per side of the work area."""
+    tries: int = 6
+    """Spots tried, best first, before the skill reports no reachable one."""
+    max_grasp_shift: float = 0.015
+    """How far off its toe-heel midpoint a shoe against a wall may be grasped, so the fingers clear the wall."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        (x0, x1), (y0, y1) = self.work_area
+        if not (np.isfinite([x0, x1, y0, y1]).all() and x0 < x1 and y0 < y1):
+            raise ValueError(f"work_area must be two increasing finite ranges, got {self.work_area}")
+        for name in ("clearance", "max_grasp_shift"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"{name} must be a non-negative length, got {getattr(self, name)}")
+        if self.grid < 2 or self.tries < 1:
+            raise ValueError(f"grid must be at least 2 and tries at least 1, got {self.grid} and {self.tries}")
+
+
+DEFAULT_TAKE_OUT = TakeOutParams()
+
+Rectangle = NDArray[np.float64]
+"""An oriented rectangle on the table as its 4 corners (4 x 2)."""
+
+
+def rectangle(centre: NDArray[np.float64], yaw: float, length: float, width: float) -> Rectangle:
+    """The corners of a ``length`` x ``width`` rectangle centred at ``centre`` (xy), its length along ``yaw``."""
+    along = np.array([np.cos(yaw), np.sin(yaw)]) * length / 2
+    across = np.array([-np.sin(yaw), np.cos(yaw)]) * width / 2
+    c = np.asarray(centre, dtype=float)[:2]
+    return np.array([c + along + across, c - along + across, c - along - across, c + along - across])
+
+
+def gap(a: Rectangle, b: Rectangle) -> float:
+    """A lower bound of the distance between two convex polygons: their widest separation along an edge
+    normal (separating axes), negative when they overlap."""
+    widest = -np.inf
+    for poly in (a, b):
+        for p, q in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+            edge = q - p
+            normal = np.array([-edge[1], edge[0]]) / max(float(np.linalg.norm(edge)), 1e-12)
+            pa, pb = a @ normal, b @ normal
+            widest = max(widest, float(max(pb.min() - pa.max(), pa.min() - pb.max())))
+    return widest
+
+
+def footprint(shoe: PerceivedShoe, at: NDArray[np.float64] | None = None) -> Rectangle:
+    """The shoe's footprint on the table (length by width, along its heading), where it is or at ``at``."""
+    return rectangle(shoe.position if at is None else at, shoe.yaw, shoe.length, shoe.width)
+
+
+def box_footprint(box: PerceivedBox, wall: float = CheckConfig.wall_thickness) -> Rectangle:
+    """The box's outer footprint: its inner size (what perception measures) plus a wall each side."""
+    x = np.asarray(box.x_axis, dtype=float)
+    return rectangle(np.asarray(box.center, dtype=float), float(np.arctan2(x[1], x[0])),
+                     box.size[0] + 2 * wall, box.size[1] + 2 * wall)
+
+
+def set_down_spots(perception: Perception, shoe: PerceivedShoe, box: PerceivedBox,
+                   params: TakeOutParams = DEFAULT_TAKE_OUT) -> list[NDArray[np.float64]]:
+    """Free spots for ``shoe`` on the table (xy), the most room around them first.
+
+    A spot is free when the shoe's footprint there, with its present heading, keeps ``clearance`` from
+    every other perceived shoe (on the table or in the box) and from the box.
+    """
+    others = [footprint(s) for s in (*perception.shoes, *perception.shoes_in_box) if s is not shoe]
+    others.append(box_footprint(box))
+    (x0, x1), (y0, y1) = params.work_area
+    scored: list[tuple[float, NDArray[np.float64]]] = []
+    for x, y in itertools.product(np.linspace(x0, x1, params.grid), np.linspace(y0, y1, params.grid)):
+        spot = np.array([x, y])
+        room = min(gap(footprint(shoe, spot), other) for other in others)
+        if room >= params.clearance:
+            scored.append((room, spot))
+    scored.sort(key=lambda s: -s[0])
+    return [spot for _, spot in scored]
+
+
+def grasp_clear_of_walls(shoe: PerceivedShoe, box: PerceivedBox, params: TakeOutParams = DEFAULT_TAKE_OUT,
+                         checks: CheckConfig = DEFAULT_CHECKS) -> NDArray[np.float64]:
+    """Where to grasp a shoe in the box (xy): its toe-heel midpoint, moved up to ``max_grasp_shift`` away from
+    any inner wall closer than the gripper's radius and margin, so that the lift out passes the plan checks
+    (a shoe dropped by contact lies with its sole against wall C)."""
+    centre = np.asarray(box.center, dtype=float)[:2]
+    xy = np.asarray(shoe.position, dtype=float)[:2].copy()
+    need = checks.gripper_radius + checks.wall_margin + 0.002
+    for axis, half in ((np.asarray(box.x_axis, dtype=float)[:2], box.size[0] / 2),
+                       (np.asarray(box.y_axis, dtype=float)[:2], box.size[1] / 2)):
+        along = float((xy - centre) @ axis)
+        room = half - abs(along)
+        if room < need:
+            xy -= np.sign(along) * axis * min(need - room, params.max_grasp_shift)
+    return xy
+
+
+def plan_take_out(ctx: SkillContext, shoe: PerceivedShoe, params: TakeOutParams = DEFAULT_TAKE_OUT) -> MotionPlan:
+    """Pick ``shoe`` from the box (or off its rim) and set it down on the table at the best free spot.
+
+    Raises SkillPlanningError: a planning failure when no spot is free, or none of the best
+    ``params.tries`` can be reached with a checked plan (the first refusal is named).
+    """
+    validate_shoe(shoe)
+    box = validate_box(ctx.perception.box)
+    spots = set_down_spots(ctx.perception, shoe, box, params)
+    if not spots:
+        raise planning(f"take_out: no spot of the work area {params.work_area} leaves "
+                       f"{params.clearance * 1e3:.0f} mm around the shoe")
+    refusals: list[str] = []
+    for spot in spots[:params.tries]:
+        try:
+            return _plan_to(ctx, shoe, box, spot, params)
+        except SkillPlanningError as exc:
+            refusals.append(str(exc))
+    raise planning(f"take_out: none of the {len(refusals)} best free spots can be reached; the first: {refusals[0]}")
+
+
+def _plan_to(ctx: SkillContext, shoe: PerceivedShoe, box: PerceivedBox, spot: NDArray[np.float64],
+             params: TakeOutParams) -> MotionPlan:
+    builder = PlanBuilder(ctx, "take_out", params.speed_scale)
+    grasp = add_pick(builder, shoe, params, transfer_height(box, shoe, params), grasp_clear_of_walls(shoe, box, params))
+    release_z = ctx.table_z + grasp.held_depth + params.release_gap
+    add_place(builder, grasp, 0.0, np.array([spot[0], spot[1], ctx.table_z]), release_z, params,
+              release_z + params.retreat_height, contact=False, where="the table")
+    return builder.build(
+        f"on the table at ({spot[0]:.3f}, {spot[1]:.3f}) in the state it had in the box",
+        shoe.state,
+        shoe.visible_side,
+        {"spot_x": float(spot[0]), "spot_y": float(spot[1])},
+    )
