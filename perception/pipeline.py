@@ -196,6 +196,7 @@ class Perceiver:
         shoes: list[PerceivedShoe] = []
         in_box: list[PerceivedShoe] = []
         boxed: list[tuple[NDArray[np.bool_], PerceivedShoe]] = []
+        used: list[NDArray[np.bool_]] = []  # last frame's box shoes already kept for a detection of this one
         if candidates:
             # H is read near the top of a shoe's heights, where the camera's flying pixels at depth edges
             # (up to 0.25 m too high beside a wall) would decide it: those far above their 3x3 median go
@@ -207,13 +208,14 @@ class Perceiver:
             for d, m, kp, c in zip(candidates, mats, kp_crop, conf, strict=True):
                 failed: list[str] = []
                 shoe = self._shoe(d, apply_matrix(invert_matrix(m), kp), c, heights, surface, failed, notes)
-                memory = self._still_in_box(d) if d.in_box else None
+                memory = self._still_in_box(d, used) if d.in_box else None
                 seen = 0.0 if memory is None else float(d.mask.sum()) / max(float(memory[0].sum()), 1.0)
                 if memory is not None and ((shoe is None and failed) or seen < PARTLY_HIDDEN):
                     why = failed[0] if shoe is None and failed else (f"shoe at pixels {d.bbox} in the box shows "
                                                                     f"{seen:.0%} of its last view")
                     notes.append(f"{why}, but it lies where a shoe in the box lay: that view's pose is kept")
                     boxed.append(memory)  # its fuller view stays the one to compare with
+                    used.append(memory[0])
                     shoe = memory[1]
                 else:
                     problems.extend(failed)
@@ -226,8 +228,9 @@ class Perceiver:
             in_box, unseated, unseat_notes = unseat_above_rim(in_box, box)
             shoes.extend(unseated)
             notes.extend(unseat_notes)
-        if self.footprints is not None:
-            self.in_box = [(mask, shoe) for mask, shoe in boxed if any(shoe is s for s in in_box)]
+        if self.footprints is not None:  # a frame whose count is off (a blob of two shoes) is no view to keep
+            count_ok = len(detected) == self.expected_shoes
+            self.in_box = [(mask, shoe) for mask, shoe in boxed if count_ok and any(shoe is s for s in in_box)]
         found = len(detected)  # every shoe seen counts, with a pose or not
         if found == 0:
             problems.append("no shoe found")
@@ -269,9 +272,11 @@ class Perceiver:
             if prior is not None:
                 self.detector.box_wall = prior.box_wall
 
-    def _still_in_box(self, det: ShoeDetection) -> tuple[NDArray[np.bool_], PerceivedShoe] | None:
+    def _still_in_box(self, det: ShoeDetection, used: list[NDArray[np.bool_]]) -> tuple[NDArray[np.bool_],
+                                                                                          PerceivedShoe] | None:
         """The last frame's shoe in the box that this detection lies within (STILL_IN_BOX of its pixels in
-        that shoe's mask), with that mask, at this detection's pixels; None if there is none.
+        that shoe's mask), with that mask, at this detection's pixels; None if there is none, or if it
+        was kept for another detection of this frame already (``used``: one shoe is one shoe).
 
         Once the second shoe lies beside the first, the wall and the second shoe hide most of the first
         (a slender one shows a 3-4 cm sliver): too little for the network to find its toe and heel, or
@@ -279,6 +284,8 @@ class Perceiver:
         and the frame says it lies where it was: its fuller view's pose is the better one.
         """
         for mask, shoe in self.in_box:
+            if any(mask is u for u in used):
+                continue
             if mask.shape == det.mask.shape and (mask & det.mask).sum() >= STILL_IN_BOX * det.mask.sum():
                 return mask, replace(shoe, pixel_bbox=det.bbox)
         return None

@@ -73,6 +73,8 @@ RELEASE_JITTER = 0.002
 """Sd (m) of how the soft fingers shift a shoe sideways as they open."""
 FAULTS = ("slip", "topple_overshoot", "contact_wrong", "empty_grasp")
 GRAVITY = 9.81
+END_WALL_TOLERANCE = 0.005
+"""How far (m) a released shoe may reach past an end wall of the box (the soft upper gives) before it rests on it."""
 
 
 @dataclass
@@ -345,15 +347,47 @@ class CellWorld:
             result = sec.run_episode(self.shoe_model, start, params, handedness=shoe.handedness)
         self.last_result = result
         self._apply(shoe, frame, result.pose, centre)
+        if cut is not None:
+            self._rest_on_end_wall(shoe)
         if first_index is not None and result.first_pose is not None:  # the drop moved the first shoe too
             moved = self._shoes[first_index]
             self._apply(moved, frame, result.first_pose, centre, keep_x=True)
+            self._rest_on_end_wall(moved)
             moved.in_box = self._inside_box(moved)
         shoe.in_box = self._inside_box(shoe)
         self.events.append({"event": "release", "shoe": shoe.name, "state": result.label,
                             "placement": result.placement, "in_box": shoe.in_box})
         if not shoe.in_box:
             self._shove_others(index, released_at)
+
+    def _on_end_wall(self, shoe: _Shoe) -> bool:
+        """Whether the shoe lies over the box, reaching past an end wall (resting on its rim)."""
+        along = (self._world_hull(shoe) - np.array(self.box.center)) @ np.asarray(self.box.x_axis, dtype=float)
+        across = (self._world_hull(shoe) - np.array(self.box.center)) @ np.asarray(self.box.y_axis, dtype=float)
+        return bool(float(np.max(np.abs(along))) > self.box.size[0] / 2 + END_WALL_TOLERANCE
+                    and float(np.max(np.abs(across))) < self.box.size[1] / 2 + END_WALL_TOLERANCE
+                    and float(np.min(np.abs(along))) < self.box.size[0] / 2)
+
+    def _rest_on_end_wall(self, shoe: _Shoe) -> None:
+        """A shoe released into the box that reaches past an end wall (lowered off-centre along the box, or
+        askew) cannot sink through it, as the section physics across the box would let it: that end rests
+        on the wall's rim and the shoe lies pitched down into the box from it, not in the box."""
+        bx = np.asarray(self.box.x_axis, dtype=float)
+        length, _, height = self.box.size
+        along = (self._world_hull(shoe) - np.array(self.box.center)) @ bx
+        over = float(np.max(np.abs(along))) - length / 2
+        if over <= END_WALL_TOLERANCE:
+            return
+        end = 1.0 if float(np.max(along)) >= -float(np.min(along)) else -1.0
+        x = shoe.rotation[:, 0] * (1.0 if float(shoe.rotation[:, 0] @ bx) * end >= 0 else -1.0)  # towards that end
+        axis = np.cross(np.array([0.0, 0.0, 1.0]), x)  # horizontal, across the shoe
+        axis /= max(float(np.linalg.norm(axis)), 1e-9)
+        pitch = math.asin(min(1.0, (height + self.box.wall) / self.shoe_model.length))
+        turn = _rotation_about(axis, -pitch)  # lifts the end along x
+        pivot = shoe.position - x * self.shoe_model.length / 2  # the other end stays on the floor
+        shoe.position = pivot + turn @ (shoe.position - pivot)
+        shoe.rotation = turn @ shoe.rotation
+        self.events.append({"event": "on_end_wall", "shoe": shoe.name, "over_mm": round(over * 1e3, 1)})
 
     # ------------------------------------------------------------------------------ shoes meeting in plan
 
@@ -513,7 +547,7 @@ class CellWorld:
         if "topple_overshoot" in self._faults:
             self._faults.discard("topple_overshoot")
             params = replace(params, finger_force=params.finger_force * 2.0)
-        cut = self._box_cut(shoe, frame) if shoe.in_box else None
+        cut = self._box_cut(shoe, frame) if shoe.in_box or self._on_end_wall(shoe) else None
         box_section, centre = cut if cut is not None else (None, 0.0)
         start = replace(start, y=start.y - centre)
         # The arm and the perception behind the commanded path are off by the shoe type's placement error
@@ -524,6 +558,8 @@ class CellWorld:
                                  handedness=shoe.handedness)
         self.last_result = result
         self._apply(shoe, frame, result.pose, centre)
+        if cut is not None:  # the section physics across the box lays it flat again: the end wall still holds it
+            self._rest_on_end_wall(shoe)
         shoe.in_box = self._inside_box(shoe)
         self.events.append({"event": "contact", "shoe": shoe.name, "state": result.label,
                             "force_n": round(result.finger_force_n, 2)})
@@ -641,3 +677,10 @@ def _points_near_hull(points: NDArray[np.float64], hull: NDArray[np.float64], ma
         n = np.array([e[1], -e[0]]) / max(float(np.linalg.norm(e)), 1e-12)  # outward normal
         inside &= (points - a) @ n <= margin
     return inside
+
+
+def _rotation_about(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
+    """Rotation matrix of ``angle`` (rad) about the unit ``axis`` (Rodrigues)."""
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    turned: NDArray[np.float64] = np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+    return turned

@@ -183,3 +183,31 @@ def test_a_commanded_tcp_path_is_projected_into_the_section_as_the_finger_path()
     assert path.y.tolist() == pytest.approx([0.1, 0.2, 0.2])
     assert path.z.tolist() == pytest.approx([0.25, 0.20, 0.20])
     assert path.phi.tolist() == pytest.approx([0.0, 0.0, tilt])
+
+
+def _drop_side_shoe_into_box(world: CellWorld, index: int, along_x: float) -> None:
+    """Shoe ``index`` on its side, held 3 cm above the box floor ``along_x`` from the box's centre, let go."""
+    box = world.box
+    rotation = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # sole towards wall B
+    world.place_shoe(index, ShoePose.from_matrix(np.array([box.center[0] + along_x, box.center[1] + 0.04,
+                                                           world.shoe_model.width / 2 + 0.03]), rotation))
+    world._held, world._shoes[index].held = index, True
+    world._grip = np.eye(4)
+    world._release()
+
+
+def test_a_shoe_let_go_past_an_end_wall_rests_on_its_rim_not_through_it() -> None:
+    """The section physics works across the box; along it the end walls hold a shoe lowered 4 cm off-centre
+    (a grasp taken off the shoe's middle): that end lies on the rim, the shoe is not in the box, and it
+    stands above the rim where the camera sees it."""
+    world = make_world()
+    world.reset("side+side-io")
+    _drop_side_shoe_into_box(world, 0, 0.04)
+    shoe = world.snapshot().shoes[0]
+    assert any(e["event"] == "on_end_wall" for e in world.events)
+    assert not shoe.in_box and not world.checks()["both_in_box"]
+    assert float(world._world_hull(world._shoes[0])[:, 2].max()) > world.box.size[2] + 0.02
+    centred = make_world()
+    centred.reset("side+side-io")
+    _drop_side_shoe_into_box(centred, 0, 0.0)
+    assert centred.snapshot().shoes[0].in_box and not any(e["event"] == "on_end_wall" for e in centred.events)
