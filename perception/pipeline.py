@@ -134,7 +134,7 @@ class Perceiver:
         self.footprints: FootprintMemory | None = None
         """The pair's shoes' last footprints once :meth:`expect_pair` was called; before, each frame is
         perceived alone, as the paper does."""
-        self.in_box: list[tuple[NDArray[np.bool_], PerceivedShoe]] = []
+        self.box_shoes_seen: list[tuple[NDArray[np.bool_], PerceivedShoe]] = []
         """The box's shoes of the last frame with their masks, once :meth:`expect_pair` was called: a
         shoe still lying there, now partly hidden or with its ends missed, keeps the pose of its fuller
         view (:meth:`_still_in_box`)."""
@@ -230,7 +230,7 @@ class Perceiver:
             notes.extend(unseat_notes)
         if self.footprints is not None:  # a frame whose count is off (a blob of two shoes) is no view to keep
             count_ok = len(detected) == self.expected_shoes
-            self.in_box = [(mask, shoe) for mask, shoe in boxed if count_ok and any(shoe is s for s in in_box)]
+            self.box_shoes_seen = [(mask, shoe) for mask, shoe in boxed if count_ok and any(shoe is s for s in in_box)]
         found = len(detected)  # every shoe seen counts, with a pose or not
         if found == 0:
             problems.append("no shoe found")
@@ -265,7 +265,7 @@ class Perceiver:
         does not hold) and the footprints of its shoes from frame to frame (perception.split)."""
         self.prior = prior
         self.footprints = FootprintMemory(self.expected_shoes)
-        self.in_box = []
+        self.box_shoes_seen = []
         if isinstance(self.detector, DepthDetector):
             self.detector.box_size = None if prior is None else prior.box_size
             self.detector.slimmest_in_box = None if prior is None else prior.slimmest_in_box
@@ -283,7 +283,7 @@ class Perceiver:
         to read its side and size right. But a shoe in the box does not move unless the robot moves it,
         and the frame says it lies where it was: its fuller view's pose is the better one.
         """
-        for mask, shoe in self.in_box:
+        for mask, shoe in self.box_shoes_seen:
             if any(mask is u for u in used):
                 continue
             if mask.shape == det.mask.shape and (mask & det.mask).sum() >= STILL_IN_BOX * det.mask.sum():

@@ -96,7 +96,9 @@ class SimArm(_SimConnection, SupervisedArm, WatchdogArm):
     """A UR5e that executes joint trajectories in simulated time.
 
     Its state's ``wrench`` is what a flange force sensor reads of the payload: the weight of the shoe
-    the gripper holds (``WorldHooks.payload_n``), straight down.
+    the gripper holds (``WorldHooks.payload_n``), straight down. The weight is read from the world only
+    when it can change (:meth:`feel_payload`: after a motion, after a gripper action), so the state a
+    500 Hz stream reads never waits on the world's physics.
 
     ``execute`` blocks the caller until the motion ends; ``stop``, ``protective_stop`` and
     ``emergency_stop`` may be called from another thread and take effect at the next control cycle.
@@ -132,6 +134,7 @@ class SimArm(_SimConnection, SupervisedArm, WatchdogArm):
         self._lock = threading.Lock()
         self._q = q0_arr
         self._qd = np.zeros_like(q0_arr)
+        self._payload_n = 0.0
         self._mode = ArmMode.IDLE
         self._busy = False
         self._stop_reason: str | None = None
@@ -158,10 +161,16 @@ class SimArm(_SimConnection, SupervisedArm, WatchdogArm):
 
     def read_state(self) -> JointState:
         self._require()
-        weight = self.hooks.payload_n()  # outside the arm's lock: the world has its own
         with self._lock:
             return JointState(tuple(self._q), tuple(self._qd), self._mode, self.clock.now(),
-                              wrench=(0.0, 0.0, -weight, 0.0, 0.0, 0.0))
+                              wrench=(0.0, 0.0, -self._payload_n, 0.0, 0.0, 0.0))
+
+    def feel_payload(self) -> None:
+        """Read the held weight from the world: it changes at a grasp or a release, or when a carried shoe
+        slips during a motion (the gripper calls this after each action, the arm after each motion)."""
+        weight = float(self.hooks.payload_n())  # outside the arm's lock: the world has its own
+        with self._lock:
+            self._payload_n = weight
 
     def read_state_since(self, wall_s: float, timeout: float | None = None) -> JointState:
         """The state now: read directly, it is never older than the call (no stream to lag behind)."""
@@ -238,6 +247,7 @@ class SimArm(_SimConnection, SupervisedArm, WatchdogArm):
         try:
             if len(record.t) >= 2:
                 force = self.hooks.on_arm_motion(record.t, record.q)
+                self.feel_payload()
         finally:
             with self._lock:
                 self._busy = False
@@ -401,6 +411,7 @@ class SimGripper(_SimConnection, Gripper):
             self.arm.clock.sleep(self.settle_s)
             q = np.array(self.arm.read_state().q)
             holding = bool(self.hooks.on_gripper(command.close, q))
+            self.arm.feel_payload()
             with self._lock:
                 self._state = GripperState(closed=command.close, holding=holding, stamp=self.arm.clock.now())
                 return self._state

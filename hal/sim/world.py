@@ -291,12 +291,16 @@ class CellWorld:
         m[:3, 3] = shoe.position
         return m
 
-    def _world_hull(self, shoe: _Shoe) -> NDArray[np.float64]:
-        """Corners of the shoe's solid (section hull extruded along X), world frame, 2N x 3."""
+    def _world_hull(self, shoe: _Shoe, pose: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+                    ) -> NDArray[np.float64]:
+        """Corners of the shoe's solid (section hull extruded along X), world frame, 2N x 3: where it is, or
+        at ``pose`` = (position, rotation)."""
+        position, rotation = (shoe.position, shoe.rotation) if pose is None else pose
         hull = np.array(self.shoe_model.outline)
         half = self.shoe_model.length / 2
         local = np.vstack([np.column_stack([np.full(len(hull), sx), hull[:, 0], hull[:, 1]]) for sx in (-half, half)])
-        return local @ shoe.rotation.T + shoe.position
+        corners: NDArray[np.float64] = local @ rotation.T + position
+        return corners
 
     def _footprint(self, shoe: _Shoe) -> NDArray[np.float64]:
         return self._world_hull(shoe)[:, :2]
@@ -362,8 +366,8 @@ class CellWorld:
 
     def _on_end_wall(self, shoe: _Shoe) -> bool:
         """Whether the shoe lies over the box, reaching past an end wall (resting on its rim)."""
-        along = (self._world_hull(shoe) - np.array(self.box.center)) @ np.asarray(self.box.x_axis, dtype=float)
-        across = (self._world_hull(shoe) - np.array(self.box.center)) @ np.asarray(self.box.y_axis, dtype=float)
+        rel = self._world_hull(shoe) - np.array(self.box.center)
+        along, across = rel @ np.asarray(self.box.x_axis, dtype=float), rel @ np.asarray(self.box.y_axis, dtype=float)
         return bool(float(np.max(np.abs(along))) > self.box.size[0] / 2 + END_WALL_TOLERANCE
                     and float(np.max(np.abs(across))) < self.box.size[1] / 2 + END_WALL_TOLERANCE
                     and float(np.min(np.abs(along))) < self.box.size[0] / 2)
@@ -394,13 +398,9 @@ class CellWorld:
     def _plan_footprint(self, shoe: _Shoe, pose: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
                         ) -> pc.Footprint:
         """The shoe's outline in plan (where it is, or at ``pose`` = (position, rotation))."""
-        position, rotation = (shoe.position, shoe.rotation) if pose is None else pose
-        hull = np.array(self.shoe_model.outline)
-        half = self.shoe_model.length / 2
-        local = np.vstack([np.column_stack([np.full(len(hull), sx), hull[:, 0], hull[:, 1]]) for sx in (-half, half)])
-        points = local @ rotation.T + position
+        rotation = shoe.rotation if pose is None else pose[1]
         x = rotation[:, 0]
-        return pc.Footprint.of_points(points[:, :2], math.atan2(x[1], x[0]), self.shoe_model.mass,
+        return pc.Footprint.of_points(self._world_hull(shoe, pose)[:, :2], math.atan2(x[1], x[0]), self.shoe_model.mass,
                                       self.shoe_model.upper_friction.mean)
 
     def box_walls(self) -> list[pc.Segment]:

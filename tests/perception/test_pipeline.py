@@ -144,8 +144,8 @@ def test_a_shoe_in_the_box_whose_ends_vanish_keeps_its_pose_while_it_lies_still(
     sighted = Perceiver()
     sighted.expect_pair(ShoePrior.from_model(load_shoe("sports")))
     whole = sighted.perceive(frame)
-    (mask, remembered), = sighted.in_box
-    sighted.in_box = [(cv2.dilate(mask.astype(np.uint8), np.ones((41, 41), np.uint8)) > 0, remembered)]
+    (mask, remembered), = sighted.box_shoes_seen
+    sighted.box_shoes_seen = [(cv2.dilate(mask.astype(np.uint8), np.ones((41, 41), np.uint8)) > 0, remembered)]
     sliver = sighted.perceive(frame)
     assert any("of its last view" in n and "pose is kept" in n for n in sliver.notes), sliver.notes
     np.testing.assert_allclose(sliver.shoes_in_box[0].keypoints, whole.shoes_in_box[0].keypoints)
