@@ -146,10 +146,11 @@ class SkillAction(py_trees.behaviour.Behaviour):
 class Assess(py_trees.behaviour.Behaviour):
     """After each perception: judge the last step, count retries, give up when a limit is reached.
 
-    One limit has a way out: when the contact drop keeps missing (a shoe that jams on the rim or
-    bounces back out), the pair goes on without the contact method, toppling the top shoe to its
-    side and placing it like any side shoe, instead of ending. The switch lasts for this pair. It is
-    a recovery, so a tree without retries (``max_retries_per_step = 0``: the paper's open loop) has
+    Two misses change the strategy instead (:func:`_fallback`): when the contact drop keeps missing (a
+    shoe that jams on the rim or bounces back out), the pair goes on without the contact method,
+    toppling the top shoe to its side and placing it like any side shoe; when top shoes will not
+    topple, one goes first into the box by a contact drop. A switch lasts for this pair. It is a
+    recovery, so a tree without retries (``max_retries_per_step = 0``: the paper's open loop) has
     none: its first missed step ends the pair, whatever the step.
     """
 
@@ -176,7 +177,10 @@ class Assess(py_trees.behaviour.Behaviour):
         pending, progress.pending = progress.pending, None
         if pending is not None:
             now = decisions.remaining_steps(sit, params)
-            missed = now > pending.remaining_before - 1
+            if pending.skill == decisions.SEPARATE:  # its goal is room to work, which the ideal path takes as given
+                missed = decisions.crowded(sit) or now > pending.remaining_before
+            else:
+                missed = now > pending.remaining_before - 1
             if progress.steps:
                 progress.steps[-1] = replace(progress.steps[-1], goal="missed" if missed else "achieved")
             if missed:
@@ -184,11 +188,11 @@ class Assess(py_trees.behaviour.Behaviour):
                     progress.misses.append(wm.Miss(pending.skill, pending.xy, decisions.miss_kind(sit, pending)))
                 progress.retries += 1
                 tries = progress.attempts[pending.signature] = progress.attempts.get(pending.signature, 0) + 1
-                if (tries > params.max_retries_per_step > 0 and params.use_contact
-                        and pending.signature.startswith(decisions.CONTACT_PLACE)):
-                    self.blackboard.set(wm.PARAMS, params.replace(use_contact=False))
-                    progress.fallbacks.append(f"{pending.signature} missed {tries} times: going on without "
-                                              "the contact method")
+                fallback = _fallback(pending, tries, params, progress)
+                if fallback is not None:
+                    changes, why = fallback
+                    self.blackboard.set(wm.PARAMS, params.replace(**changes))
+                    progress.fallbacks.append(why)
                 elif tries > params.max_retries_per_step:
                     progress.give_up_reason = (f"{pending.signature} did not achieve its goal after "
                                                f"{tries} retries (now {decisions.combination(sit)})")
@@ -200,6 +204,33 @@ class Assess(py_trees.behaviour.Behaviour):
         self.feedback_message = (f"{decisions.combination(sit)}, {progress.retries} retries"
                                  if progress.give_up_reason is None else progress.give_up_reason)
         return Status.SUCCESS
+
+
+def _tries_of(progress: wm.PackProgress, skill: str) -> int:
+    """Failed tries of ``skill`` in the pair so far, whatever shoe or side they were for."""
+    return sum(n for signature, n in progress.attempts.items() if signature.startswith(f"{skill}("))
+
+
+def _fallback(pending: wm.PendingStep, tries: int, params: wm.PackParams,
+              progress: wm.PackProgress) -> tuple[dict[str, bool], str] | None:
+    """The strategy change a missed step calls for, as parameter changes and why; None: retry or give up.
+
+    Only a tree with retries changes strategy (the open loop has none). Contact drops that missed
+    :data:`decisions.NO_CONTACT_AFTER` times in the pair: the rest of the pair goes without the contact method.
+    Top -> side topples that failed
+    :data:`decisions.FIRST_BY_CONTACT_AFTER` times in the pair (either shoe, either side): with the
+    contact method a top shoe goes first into the box by a drop over wall B, no topple needed.
+    """
+    if params.max_retries_per_step == 0 or not params.use_contact:
+        return None
+    drops = _tries_of(progress, decisions.CONTACT_PLACE)
+    if pending.skill == decisions.CONTACT_PLACE and drops >= decisions.NO_CONTACT_AFTER:
+        return {"use_contact": False}, f"{decisions.CONTACT_PLACE} missed {drops} times: going on without the contact method"
+    topples = _tries_of(progress, decisions.TOPPLE_TOP)
+    if pending.skill == decisions.TOPPLE_TOP and not params.first_by_contact and topples >= decisions.FIRST_BY_CONTACT_AFTER:
+        return {"first_by_contact": True}, (f"{decisions.TOPPLE_TOP} failed {topples} times: a top shoe goes first "
+                                            "into the box by a contact drop over wall B")
+    return None
 
 
 class GiveUp(py_trees.behaviour.Behaviour):

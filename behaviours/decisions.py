@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from behaviours import room
 from behaviours.world_model import Miss, PackParams, PendingStep, ReorientChoice
 from domain.perceived import KEYPOINT_NAMES, PerceivedShoe, Perception
 from domain.scene import ShoeState, VisibleSide
@@ -34,7 +35,9 @@ TOPPLE_TOP = registry.TOPPLE_TOP
 PLACE_FIRST = registry.PLACE_FIRST
 PLACE_SECOND = registry.PLACE_SECOND
 CONTACT_PLACE = registry.CONTACT_PLACE
+CONTACT_PLACE_FIRST = registry.CONTACT_PLACE_FIRST
 TAKE_OUT = registry.TAKE_OUT
+SEPARATE = registry.SEPARATE
 GO_HOME = registry.GO_HOME
 SKILLS: tuple[str, ...] = registry.names()
 """Registered skill names (skills.registry.SKILLS, in its order): what a tree's skill leaf may name."""
@@ -59,6 +62,18 @@ class ShoeView:
     sole_to_c: bool = False
     """For a side shoe in the box: it lies with its sole towards wall C, as only the second shoe does (the
     first lies with its sole to wall B, Z = -Y_box); alone in the box it leaves no way to place a second."""
+    heading: tuple[float, float] | None = None
+    """Unit direction on the table from its heel to its toe (its X axis; None if unknown)."""
+    touching: bool = False
+    """For a table shoe: its footprint comes within behaviours.room.TOUCHING_GAP_M of the other table shoe's."""
+    roll_blocked: bool = False
+    """For a sole-up table shoe whose partner lies on its side: the push the pairing calls for (ending with the
+    side opposite the partner's) would roll it onto its partner or against the box."""
+
+    @property
+    def crowded(self) -> bool:
+        """It must be moved to free table before anything else is done with it (touching, or its roll blocked)."""
+        return self.touching or self.roll_blocked
 
     @property
     def key(self) -> str:
@@ -67,10 +82,11 @@ class ShoeView:
 
 @dataclass(frozen=True)
 class Situation:
-    """The pair as perceived: shoes on the table and shoes already in the box."""
+    """The pair as perceived: shoes on the table and shoes already in the box (and where the box stands)."""
 
     table: tuple[ShoeView, ...] = ()
     box: tuple[ShoeView, ...] = ()
+    box_footprint: room.BoxFootprint | None = None
 
     @property
     def shoes(self) -> tuple[ShoeView, ...]:
@@ -113,12 +129,30 @@ def situation_from(perception: Perception) -> Situation:
         pos = np.asarray(shoe.position)[:2]
         dist = 0.0 if center is None else float(np.linalg.norm(pos - center))
         from_p_b = 0.0 if p_b is None or not in_box else float(np.linalg.norm(pos - p_b))
+        heading = (float(np.cos(shoe.yaw)), float(np.sin(shoe.yaw))) if np.isfinite(shoe.yaw) else None
         return ShoeView(ShoeState(shoe.state), shoe.visible_side, in_box, i, dist,
                         (float(pos[0]), float(pos[1])), _outward(shoe), from_p_b,
-                        in_box and _sole_to_c(shoe, perception))
+                        in_box and _sole_to_c(shoe, perception), heading)
 
-    return Situation(tuple(view(i, s, False) for i, s in enumerate(perception.shoes)),
-                     tuple(view(i, s, True) for i, s in enumerate(perception.shoes_in_box)))
+    touching = len(perception.shoes) == 2 and room.footprints_touch(*perception.shoes)
+    sit = Situation(tuple(replace(view(i, s, False), touching=touching) for i, s in enumerate(perception.shoes)),
+                    tuple(view(i, s, True) for i, s in enumerate(perception.shoes_in_box)),
+                    room.box_footprint(perception.box))
+    return replace(sit, table=tuple(replace(s, roll_blocked=_roll_blocked(sit, s)) for s in sit.table))
+
+
+def _roll_blocked(sit: Situation, shoe: ShoeView) -> bool:
+    """Whether the push the pairing forces on a sole-up ``shoe`` (:func:`_side_to_pair_with`) lands it where it must
+    not be. Only a sole-up shoe: it is always pushed next, where a top shoe beside a side partner is placed by
+    contact as it lies (counted for top shoes too, this had moved 45 of them on seeds 9800-9819 for nothing)."""
+    partner = _partner(sit, shoe)
+    if (shoe.state is not ShoeState.BOTTOM or shoe.outward is None or partner is None or partner.in_box
+            or partner.state is not ShoeState.SIDE or partner.visible_side is None):
+        return False
+    landing = np.asarray(shoe.xy) + room.ROLL_M * room.roll_direction(shoe.outward, partner.visible_side.opposite())
+    return room.clearance(landing, partner.xy, sit.box_footprint, area=False) < 0.0
+
+
 
 
 # ------------------------------------------------------------------------------------------ predicates
@@ -150,15 +184,26 @@ def box_valid(sit: Situation) -> bool:
                                  and not sit.box[0].sole_to_c)
 
 
+PACKED_HEADING_COS = -0.5
+"""The two shoes of a packed pair lie head to toe: the cosine between their headings is below this (eq. 9)."""
+
+
 def is_packed(sit: Situation) -> bool:
-    return len(sit.box) == 2 and not sit.table and pairing_inside_outside(*sit.box)
+    """Two shoes in the box, none on the table, inside+outside (eqs. 6-7), and head to toe (eq. 9) where both
+    headings are known: two shoes seen with one heading are no packed pair, whatever their sides read (the
+    two halves of one blob that was not a pair had been confirmed packed)."""
+    if len(sit.box) != 2 or sit.table or not pairing_inside_outside(*sit.box):
+        return False
+    a, b = (s.heading for s in sit.box)
+    return a is None or b is None or float(np.dot(a, b)) < PACKED_HEADING_COS
 
 
 def misplaced_in_box(sit: Situation) -> ShoeView | None:
     """The shoe the box cannot keep, to be taken out (None when the box is valid or the pair packed).
 
     A shoe not on its side first (no placement leaves one so); of two side shoes showing the same
-    side, the one farther from P_B: the second shoe placed, which leaves the first where it belongs; a
+    side, or lying with one heading (:func:`is_packed`), the one farther from P_B: the second shoe
+    placed, which leaves the first where it belongs; a
     lone shoe lying the second shoe's way (its sole to wall C: a contact drop that knocked the first
     shoe out and stayed in).
     """
@@ -181,6 +226,7 @@ PREDICATES: dict[str, Callable[[Situation, PackParams], bool]] = {
     "pair_seen": lambda s, p: pair_seen(s),
     "pair_packed": lambda s, p: is_packed(s),
     "box_misplaced": lambda s, p: pair_seen(s) and misplaced_in_box(s) is not None,
+    "needs_room": lambda s, p: pair_seen(s) and box_valid(s) and crowded(s),
     "box_empty": lambda s, p: pair_seen(s) and not s.box,
     "first_shoe_in_box": lambda s, p: pair_seen(s) and len(s.box) == 1 and box_valid(s),
     "pair_placeable": lambda s, p: pair_seen(s) and is_placeable(s, p),
@@ -188,6 +234,8 @@ PREDICATES: dict[str, Callable[[Situation, PackParams], bool]] = {
     "contact_allowed": lambda s, p: p.use_contact,
     "contact_not_allowed": lambda s, p: not p.use_contact,
     "table_shoe_top": lambda s, p: len(s.table) == 1 and s.table[0].state is ShoeState.TOP,
+    "first_by_contact": lambda s, p: p.use_contact and p.first_by_contact,
+    "has_top_shoe": lambda s, p: pair_seen(s) and _table_has(s, ShoeState.TOP),
     "has_bottom_shoe": lambda s, p: pair_seen(s) and box_valid(s) and _table_has(s, ShoeState.BOTTOM),
     "both_top": lambda s, p: box_valid(s) and combination(s) == "top+top",
     "top_and_side": lambda s, p: (box_valid(s) and combination(s) == "top+side"
@@ -243,6 +291,13 @@ def _partner(sit: Situation, shoe: ShoeView) -> ShoeView | None:
 
 STUCK_TRIES = 2
 """Tries of a skill that left a shoe as it was before a free choice of side turns the other way."""
+NO_CONTACT_AFTER = 2
+"""Missed contact drops over wall C in a pair after which the pair goes on without the contact method: a shoe
+whose drop lands wrong twice (jammed on the rim, bounced back, turned the wrong way) does so again, and
+taken out, toppled and dropped again it had used up the pair's steps (seeds 9700-9719: 7 pairs, all of one type)."""
+FIRST_BY_CONTACT_AFTER = 2
+"""Failed top -> side topples in a pair (missed or refused, either shoe) after which, with the contact method,
+a top shoe goes first into the box by a contact drop over wall B (``PackParams.first_by_contact``)."""
 
 
 def _side_to_pair_with(sit: Situation, shoe: ShoeView, params: PackParams, stuck: int = 0) -> VisibleSide:
@@ -253,8 +308,28 @@ def _side_to_pair_with(sit: Situation, shoe: ShoeView, params: PackParams, stuck
     partner = _partner(sit, shoe)
     if partner is not None and partner.state is ShoeState.SIDE and partner.visible_side is not None:
         return partner.visible_side.opposite()
-    free = _rolling_away(shoe, partner, params.preferred_side)
+    free = _rolling_clear(sit, shoe, partner) or _rolling_away(shoe, partner, params.preferred_side)
     return free.opposite() if stuck >= STUCK_TRIES else free
+
+
+def _rolling_clear(sit: Situation, shoe: ShoeView, partner: ShoeView | None) -> VisibleSide | None:
+    """The free side whose roll keeps the shoe clear of its partner, the box and the edge of the shoe area,
+    when only one of the two does; None when both do (or neither is known better).
+
+    A push or topple rolls the shoe about :data:`behaviours.room.ROLL_M` towards the face that lands: rolled against the
+    box a shoe breaks the box's outline to the camera, rolled past the shoe area it leaves the view, and
+    either ended pairs (seeds 9600-9619: 4 and 9 of 38 failures).
+    """
+    if shoe.outward is None:
+        return None
+    partner_xy = None if partner is None else partner.xy
+    clearance = {side: room.clearance(np.asarray(shoe.xy) + room.ROLL_M * room.roll_direction(shoe.outward, side),
+                                      partner_xy, sit.box_footprint)
+                 for side in (VisibleSide.INSIDE, VisibleSide.OUTSIDE)}
+    inside, outside = clearance[VisibleSide.INSIDE], clearance[VisibleSide.OUTSIDE]
+    if min(inside, outside) >= 0.0 or abs(inside - outside) < 1e-3:
+        return None
+    return VisibleSide.INSIDE if inside > outside else VisibleSide.OUTSIDE
 
 
 ROLL_AWAY_COS = 0.3
@@ -325,6 +400,11 @@ def step_for(skill: str, sit: Situation, params: PackParams,
             raise NoStep(f"{skill} needs a shoe in the box that the pair cannot keep there")
         return Step(skill, misplaced, retry=retry)
     table = list(sit.table)
+    if spec.selection is Selection.CROWDED_TABLE_SHOE:
+        crowded = [s for s in table if s.roll_blocked] or [s for s in table if s.touching]
+        if not crowded:
+            raise NoStep(f"{skill} needs a table shoe that touches the other or whose roll is blocked")
+        return Step(skill, _pick(crowded, params, refused, [m.xy for m in own]), retry=retry)
     if spec.selection is Selection.LAST_INTO_BOX:
         if len(sit.box) != 1 or len(table) != 1:
             raise NoStep(f"{skill} needs one shoe in the box and one on the table")
@@ -336,7 +416,10 @@ def step_for(skill: str, sit: Situation, params: PackParams,
             raise NoStep("the box already holds a shoe")
         shoe = _pick([s for s in table if s.state is spec.state], params, refused, [m.xy for m in own])
     stuck = _near(shoe, [m.xy for m in own if m.kind is MissKind.UNCHANGED], MISSED_RADIUS_M)
-    want = _side_to_pair_with(sit, shoe, params, stuck) if spec.outcome.side is SideAfter.CHOSEN else None
+    want = None
+    if spec.outcome.side is SideAfter.CHOSEN:
+        # into the empty box either side pairs (the second shoe shows the other): the tree's preferred one
+        want = params.preferred_side if spec.outcome.in_box else _side_to_pair_with(sit, shoe, params, stuck)
     return Step(skill, shoe, want, retry)
 
 
@@ -347,9 +430,11 @@ def decide(sit: Situation, params: PackParams) -> Step | None:
         return None
     order: tuple[tuple[tuple[str, ...], str], ...] = (
         (("box_misplaced",), TAKE_OUT),
+        (("needs_room",), SEPARATE),
         (("box_empty", "pair_placeable"), PLACE_FIRST),
         (("first_shoe_in_box", "pairing_inside_outside"), PLACE_SECOND),
         (("first_shoe_in_box", "contact_allowed", "table_shoe_top"), CONTACT_PLACE),
+        (("box_empty", "first_by_contact", "has_top_shoe"), CONTACT_PLACE_FIRST),
         (("has_bottom_shoe",), PUSH),
         (("both_top",), TOPPLE_TOP),
         (("contact_not_allowed", "top_and_side"), TOPPLE_TOP),
@@ -386,8 +471,11 @@ def ideal_outcome(sit: Situation, step: Step) -> Situation:
     outcome = registry.SKILLS[step.skill].outcome
     side = {SideAfter.CHOSEN: step.want_visible, SideAfter.NONE: None, SideAfter.KEPT: shoe.visible_side,
             SideAfter.OPPOSITE_FIRST: _opposite_of_first(sit)}[outcome.side]
-    after = replace(shoe, state=outcome.state or shoe.state, visible_side=side, in_box=outcome.in_box)
-    table = tuple(s for s in sit.table if s is not shoe)
+    after = replace(shoe, state=outcome.state or shoe.state, visible_side=side, in_box=outcome.in_box,
+                    heading=None if outcome.in_box else shoe.heading,  # placed head to toe by the planner
+                    touching=False, roll_blocked=False)
+    table = tuple(replace(s, touching=False, roll_blocked=False)  # moved apart, or to room, if it was crowded
+                  for s in sit.table if s is not shoe)
     box = tuple(s for s in sit.box if s is not shoe)
     return Situation(table, box + (after,)) if outcome.in_box else Situation(table + (after,), box)
 
@@ -413,9 +501,25 @@ def plan_path(sit: Situation, params: PackParams, limit: int = 12) -> list[Step]
 
 
 def remaining_steps(sit: Situation, params: PackParams) -> int:
-    """Steps left to packed along the ideal path (:data:`UNREACHABLE` when stuck)."""
-    path = plan_path(sit, params)
+    """Steps left to packed along the ideal path (:data:`UNREACHABLE` when stuck), room to work taken as given.
+
+    A crowded shoe (touching its partner, its roll blocked) adds no step here: a push that turned its
+    shoe as asked achieved its goal even if the shoe came to rest against its partner; parting them is
+    the separation's own goal (:func:`crowded`). Counted as a step, it had judged such a push missed,
+    which ends the open loop's pair and costs the closed loop a retry.
+    """
+    path = plan_path(uncrowded(sit), params)
     return UNREACHABLE if path is None else len(path)
+
+
+def crowded(sit: Situation) -> bool:
+    """Some table shoe must be moved to free table before anything else is done with it."""
+    return any(s.crowded for s in sit.table)
+
+
+def uncrowded(sit: Situation) -> Situation:
+    """The situation with room to work on every table shoe (what the separation stage leaves)."""
+    return replace(sit, table=tuple(replace(s, touching=False, roll_blocked=False) for s in sit.table))
 
 
 def toppling_count(sit: Situation, params: PackParams) -> int | None:

@@ -52,6 +52,9 @@ class PackParams:
     a pair ``max_retries_per_pair`` times, and at most ``max_steps_per_pair`` skills run per pair.
     ``side_topple``: which side -> top rotation topple_side commands (:class:`skills.params.SideRotation`:
     ``auto`` by the perceived section, ``paper``, ``slender``); optional in a tree file (see OPTIONAL).
+    ``first_by_contact``: with the contact method, a top shoe goes first into the empty box by a contact
+    drop over wall B instead of being toppled (optional, default false; the closed loop turns it on
+    for the pair after failed top -> side topples, ``behaviours.decisions.FIRST_BY_CONTACT_AFTER``).
     """
 
     use_contact: bool
@@ -65,6 +68,7 @@ class PackParams:
     max_steps_per_pair: int
     max_perception_failures: int
     side_topple: SideRotation = SideRotation.AUTO
+    first_by_contact: bool = False
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -96,6 +100,7 @@ PARAM_KINDS: dict[str, tuple[type, ...] | tuple[str, ...]] = {
     "max_steps_per_pair": (int,),
     "max_perception_failures": (int,),
     "side_topple": tuple(c.value for c in SideRotation),
+    "first_by_contact": (bool,),
 }
 """Type of each parameter: Python types, or the allowed strings of a choice."""
 

@@ -62,8 +62,9 @@ class FaultKind:
 CATALOGUE: dict[str, FaultKind] = {f.name: f for f in (
     FaultKind("slip", "the shoe slips out of the gripper half-way through a transfer", TRANSFER_SKILLS),
     FaultKind("topple_overshoot", "a topple pushes twice as hard as planned (the shoe overshoots)", TOPPLE_SKILLS),
+    FaultKind("topple_stuck", "a topple pushes a tenth as hard as planned (the shoe does not tip)", TOPPLE_SKILLS),
     FaultKind("contact_wrong", "a contact drop lands wrong (slippery box, bouncy sole)",
-              frozenset({decisions.CONTACT_PLACE})),
+              frozenset({decisions.CONTACT_PLACE, decisions.CONTACT_PLACE_FIRST})),
     FaultKind("camera_lost", "the next frame is not delivered: the capture times out"),
     FaultKind("camera_black", "the next frame is black (camera covered, lights off)"),
     FaultKind("depth_holes", "the next frame's depth image is mostly holes"),

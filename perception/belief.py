@@ -132,6 +132,8 @@ class _Tracked:
     in_box: bool
     state: ShoeState
     visible_side: VisibleSide | None
+    is_left: bool = True
+    """The handedness the pair's belief gave it then."""
 
 
 class PairBelief:
@@ -173,14 +175,15 @@ class PairBelief:
         if stayed is not None and stayed >= n:  # a shoe in the box that stayed put: nothing turned it over
             before = self._tracked[matches[stayed]]  # type: ignore[index]
             now = handed[stayed]
-            if before.in_box and (now.state, now.visible_side) != (before.state, before.visible_side):
-                handed[stayed] = in_state(now, before.state, before.visible_side)
+            side = _side_kept(before, now, left[stayed])
+            if before.in_box and (now.state, now.visible_side) != (before.state, side):
+                handed[stayed] = in_state(now, before.state, side)
                 notes.append(f"shoe in the box at pixels {now.pixel_bbox} read {now.state}"
                              f"{'' if now.visible_side is None else '-' + now.visible_side} where it lay "
                              f"{before.state}{'' if before.visible_side is None else '-' + before.visible_side} "
                              "and stayed: kept as it lay")
-        self._tracked = [_Tracked(p, e, i >= n, h.state, h.visible_side)
-                         for i, (p, e, h) in enumerate(zip(positions, evidence, handed, strict=True))]
+        self._tracked = [_Tracked(p, e, i >= n, h.state, h.visible_side, is_left)
+                         for i, (p, e, h, is_left) in enumerate(zip(positions, evidence, handed, left, strict=True))]
         self._tracked += unseen[:2 - len(shoes)]
         return replace(perception, shoes=tuple(handed[:n]), shoes_in_box=tuple(handed[n:]),
                        problems=perception.problems + tuple(problems), notes=perception.notes + tuple(notes))
@@ -201,6 +204,18 @@ class PairBelief:
         if len(positions) == 2 and len(tracked) == 2:
             matches[1 - int(i)] = 1 - int(j)  # the one that did not stay is the one the robot moved
         return matches, int(i)
+
+
+def _side_kept(before: _Tracked, now: PerceivedShoe, is_left: bool) -> VisibleSide | None:
+    """The visible side of a box shoe that stayed as it lay: the state it lay in, its side from the pair's
+    handedness now. Read in the same state, the side the belief derives now (its evidence has grown since,
+    and with it a faint cue's first reading may have turned: the first shoe of a pair whose second
+    shoe has just come in); read in another state, the side it had, turned if the handedness turned."""
+    if before.visible_side is None:
+        return None
+    if now.state is before.state:
+        return now.visible_side
+    return before.visible_side if is_left == before.is_left else before.visible_side.opposite()
 
 
 def _decide(left: list[float]) -> list[bool]:

@@ -134,6 +134,21 @@ class CocoWriter:
         return path
 
 
+def read_coco_json(path: Path) -> dict[str, Any]:
+    """A COCO file's top-level object, with its images, annotations and categories lists; raises
+    :class:`DatasetError` naming the file and what is wrong."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"{path}: not valid JSON: {exc}") from exc
+    if not isinstance(doc, dict):
+        raise DatasetError(f"{path}: expected a COCO object at the top, got {type(doc).__name__}")
+    for key in ("images", "annotations", "categories"):
+        if not isinstance(doc.get(key), list):
+            raise DatasetError(f"{path}: key {key!r} must be a list")
+    return dict(doc)
+
+
 def load_coco(root: str | Path) -> CocoDataset:
     """Read a dataset folder; raises :class:`DatasetError` naming what is missing or malformed."""
     root = Path(root)
@@ -141,13 +156,7 @@ def load_coco(root: str | Path) -> CocoDataset:
     if not path.is_file():
         raise DatasetError(f"{path}: no COCO annotation file (expected {ANNOTATIONS} in the dataset folder)")
     base = path.parent
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{path}: not valid JSON: {exc}") from exc
-    for key in ("images", "annotations", "categories"):
-        if not isinstance(doc.get(key), list):
-            raise DatasetError(f"{path}: key {key!r} must be a list")
+    doc = read_coco_json(path)
     shoe_cats = [c for c in doc["categories"] if c.get("name") == "shoe"]
     if not shoe_cats:
         raise DatasetError(f"{path}: categories: no category named 'shoe'")

@@ -64,10 +64,13 @@ class PickPlaceParams:
     least_weight_n: float = 0.5
     """After the lift the flange must feel at least this much more weight (N) than before the grasp: every
     shoe weighs over 50 g, and a grasp whose hold signal says yes on air is caught before it carries nothing."""
+    max_grasp_shift: float = 0.03
+    """How far off its toe-heel midpoint a shoe beside a box wall (inside or out) may be grasped, so that the
+    gripper clears the wall on the way up (skills.pick.grasp_clear_of_walls; within the fingers' 40 mm hold)."""
 
     def __post_init__(self) -> None:
         for name in ("approach_height", "grasp_depth", "transfer_clearance", "release_gap", "retreat_height",
-                     "least_weight_n"):
+                     "least_weight_n", "max_grasp_shift"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be a non-negative length, got {getattr(self, name)}")
         if not 0.0 < self.grip_pressure <= 1.0:  # also refuses NaN

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from domain.perceived import PerceivedShoe
+from domain.perceived import PerceivedBox, PerceivedShoe
+from skills.checks import DEFAULT_CHECKS, CheckConfig
 from skills.geometry import eq5_grasp_angle, validate_shoe
 from skills.kinematics import tool_down_pose, tool_yaw, wrap_angle
 from skills.params import PickPlaceParams
@@ -17,12 +18,40 @@ from skills.plan import GripperAction, PlanBuilder
 
 @dataclass(frozen=True)
 class Grasp:
-    """How the shoe hangs: tool yaw at the grasp, shoe yaw, depth of the shoe below the TCP, lift height."""
+    """How the shoe hangs: tool yaw at the grasp, shoe yaw, depth of the shoe below the TCP, lift height, and
+    where the TCP holds it from its toe-heel midpoint (xy, m; zero unless grasped off it)."""
 
     tool_yaw: float
     shoe_yaw: float
     held_depth: float
     lift_z: float
+    offset: tuple[float, float] = (0.0, 0.0)
+
+
+def grasp_clear_of_walls(shoe: PerceivedShoe, box: PerceivedBox | None, params: PickPlaceParams,
+                         checks: CheckConfig = DEFAULT_CHECKS) -> NDArray[np.float64]:
+    """Where to grasp a shoe (xy): its toe-heel midpoint, moved up to ``params.max_grasp_shift`` away from a box
+    wall whose face (inner for a shoe in the box, outer for one beside it) is closer than the gripper's radius
+    and margin, so that the lift passes the plan checks: a shoe dropped by contact lies with its sole against
+    wall C, one the drop threw back lies against the box's outside."""
+    xy = np.asarray(shoe.position, dtype=float)[:2].copy()
+    if box is None:
+        return xy
+    centre = np.asarray(box.center, dtype=float)[:2]
+    need = checks.gripper_radius + checks.wall_margin + 0.002
+    axes = (np.asarray(box.x_axis, dtype=float)[:2], np.asarray(box.y_axis, dtype=float)[:2])
+    halves = (box.size[0] / 2, box.size[1] / 2)
+    for k, (axis, half) in enumerate(zip(axes, halves, strict=True)):
+        along = float((xy - centre) @ axis)
+        across = abs(float((xy - centre) @ axes[1 - k])) - halves[1 - k] - checks.wall_thickness
+        if across > need:  # beyond the ends of these walls
+            continue
+        inner, outer = half - abs(along), abs(along) - half - checks.wall_thickness
+        if 0.0 <= inner < need:  # inside, near the wall's inner face: towards the middle
+            xy -= np.sign(along) * axis * min(need - inner, params.max_grasp_shift)
+        elif 0.0 <= outer < need:  # outside, near its outer face: away from the box
+            xy += np.sign(along) * axis * min(need - outer, params.max_grasp_shift)
+    return xy
 
 
 def add_pick(builder: PlanBuilder, shoe: PerceivedShoe, params: PickPlaceParams, transfer_z: float,
@@ -56,4 +85,5 @@ def add_pick(builder: PlanBuilder, shoe: PerceivedShoe, params: PickPlaceParams,
         tool_down_pose(np.array([xy[0], xy[1], lift_z]), tool), "lift the shoe", holding_depth=held,
         weighs=params.least_weight_n,
     )
-    return Grasp(tool, shoe_yaw, held, lift_z)
+    offset = xy - np.asarray(shoe.position, dtype=float)[:2]
+    return Grasp(tool, shoe_yaw, held, lift_z, (float(offset[0]), float(offset[1])))

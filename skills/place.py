@@ -25,9 +25,10 @@ from skills.geometry import (
 )
 from skills.kinematics import tool_down_pose
 from skills.params import PickPlaceParams
-from skills.pick import Grasp, add_pick
+from skills.pick import Grasp, add_pick, grasp_clear_of_walls
 from skills.plan import MotionPlan, PlanBuilder, SkillContext
 from skills.results import precondition
+from skills.retry import Retry, retried_placement
 
 DEFAULT_PICK_PLACE = PickPlaceParams()
 
@@ -50,9 +51,12 @@ def add_place(
     where: str = "the box",
 ) -> None:
     """Carry the held shoe over ``target`` turned by ``turn`` (rad, about z), lower, open, rise
-    (``where`` names the place in the steps' purposes)."""
+    (``where`` names the place in the steps' purposes). ``target`` is where the shoe's toe-heel midpoint
+    goes: a shoe grasped off it (``grasp.offset``) is carried that far off, turned with it."""
     yaw = grasp.tool_yaw + turn
-    xy = np.asarray(target, dtype=float)[:2]
+    c, s = np.cos(turn), np.sin(turn)
+    dx, dy = grasp.offset
+    xy = np.asarray(target, dtype=float)[:2] + np.array([c * dx - s * dy, s * dx + c * dy])
     builder.joint_to(
         tool_down_pose(np.array([xy[0], xy[1], grasp.lift_z]), yaw),
         f"carry over {where}",
@@ -98,7 +102,7 @@ def _plan_side_place(
                 "first shoe's: the pair shows the same side (topple one shoe first)"
             )
     builder = PlanBuilder(ctx, skill, params.speed_scale)
-    grasp = add_pick(builder, shoe, params, transfer_height(box, shoe, params))
+    grasp = add_pick(builder, shoe, params, transfer_height(box, shoe, params), grasp_clear_of_walls(shoe, box, params))
     target = trisection(box, near_b)
     if params.sole_clearance is not None:
         # The sole lies sole_offset behind the toe-heel midpoint along -Z (Z = z_target after the turn).
@@ -121,16 +125,17 @@ def _plan_side_place(
 
 
 def plan_place_first(
-    ctx: SkillContext, shoe: PerceivedShoe, params: PickPlaceParams = DEFAULT_PICK_PLACE
+    ctx: SkillContext, shoe: PerceivedShoe, params: PickPlaceParams = DEFAULT_PICK_PLACE, retry: Retry | None = None
 ) -> MotionPlan:
-    """Pick a side-state shoe and place it as the first shoe (near P_B, Z = -Y_box).
+    """Pick a side-state shoe and place it as the first shoe (near P_B, Z = -Y_box); a ``retry`` puts its sole
+    against wall B (skills.retry).
 
     Raises SkillPlanningError. The plan's notes ``x_after_x``/``x_after_y`` give the X axis the shoe
     will have in the box (pass it as ``first_x_axis`` to the second shoe's planner).
     """
     box = validate_box(ctx.perception.box)
     return _plan_side_place(
-        ctx, shoe, "place_first", True, -np.asarray(box.y_axis, dtype=float), params, None
+        ctx, shoe, "place_first", True, -np.asarray(box.y_axis, dtype=float), retried_placement(params, retry), None
     )
 
 
@@ -139,8 +144,10 @@ def plan_place_second(
     shoe: PerceivedShoe,
     first_x_axis: NDArray[np.float64],
     params: PickPlaceParams = DEFAULT_PICK_PLACE,
+    retry: Retry | None = None,
 ) -> MotionPlan:
-    """Pick a side-state shoe and place it as the second shoe (near P_C, Z = +Y_box, X opposite the first)."""
+    """Pick a side-state shoe and place it as the second shoe (near P_C, Z = +Y_box, X opposite the first); a
+    ``retry`` puts its sole against wall C (skills.retry)."""
     box = validate_box(ctx.perception.box)
     return _plan_side_place(
         ctx,
@@ -148,7 +155,7 @@ def plan_place_second(
         "place_second",
         False,
         np.asarray(box.y_axis, dtype=float),
-        params,
+        retried_placement(params, retry),
         np.asarray(first_x_axis, dtype=float),
     )
 

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from domain.perceived import PerceivedShoe
 from domain.scene import ShoeState, VisibleSide
-from skills.contact_place import plan_contact_place
+from skills.contact_place import plan_contact_place, plan_contact_place_first
 from skills.home import HomeParams, plan_go_home
 from skills.params import ContactPlaceParams, PickPlaceParams, PushParams, ToppleParams
 from skills.place import plan_place_first, plan_place_second
@@ -31,7 +31,7 @@ from skills.plan import MotionPlan, SkillContext
 from skills.push import plan_push
 from skills.results import precondition
 from skills.retry import Retry
-from skills.take_out import TakeOutParams, plan_take_out
+from skills.take_out import TakeOutParams, plan_separate, plan_take_out
 from skills.topple import plan_topple_side, plan_topple_top
 
 
@@ -45,11 +45,13 @@ class Stage(StrEnum):
 
 
 class Kind(StrEnum):
-    """What a skill does to a shoe: turn it over on the table, put it into the box, take it out, or nothing (a move)."""
+    """What a skill does to a shoe: turn it over on the table, put it into the box, take it out, move it elsewhere
+    on the table as it lay, or nothing (a move)."""
 
     REORIENTATION = "reorientation"
     PLACEMENT = "placement"
     RETRIEVAL = "retrieval"
+    RELOCATION = "relocation"
     MOVE = "move"
 
 
@@ -61,7 +63,8 @@ class Selection(StrEnum):
     only while the box is empty. ``last_into_box``: the one table shoe, while the box holds the other;
     it must be in ``state``, and its planner gets the first shoe's X axis. ``misplaced_in_box``: a
     shoe in the box that the pair cannot keep there (any state: ``state`` is None), while the box
-    holds one.
+    holds one. ``crowded_table_shoe``: a table shoe that touches the other one, or whose roll the pairing
+    forces would land it on the other or against the box (any state).
     """
 
     NONE = "none"
@@ -69,6 +72,7 @@ class Selection(StrEnum):
     FIRST_INTO_BOX = "first_into_box"
     LAST_INTO_BOX = "last_into_box"
     MISPLACED_IN_BOX = "misplaced_in_box"
+    CROWDED_TABLE_SHOE = "crowded_table_shoe"
 
 
 class SideAfter(StrEnum):
@@ -101,8 +105,8 @@ class SkillRequest:
     ``shoe``: the perceived shoe the step acts on (None for a skill without one); ``want_visible``:
     the side to end visible (``SideAfter.CHOSEN`` skills); ``first_x_axis``: the X axis of the shoe
     already in the box (``Selection.LAST_INTO_BOX`` skills); ``retry``: which retry of the skill this
-    is and how its last try missed (None: the first try), which push, the topples and contact_place
-    change their motion by (skills.retry).
+    is and how its last try missed (None: the first try), which push, the topples, the contact drops and
+    the side placements change their motion by (skills.retry).
     """
 
     shoe: PerceivedShoe | None = None
@@ -190,11 +194,12 @@ def _topple_top(ctx: SkillContext, req: SkillRequest, params: ToppleParams) -> M
 
 
 def _place_first(ctx: SkillContext, req: SkillRequest, params: PickPlaceParams) -> MotionPlan:
-    return plan_place_first(ctx, req.the_shoe(PLACE_FIRST), params)
+    return plan_place_first(ctx, req.the_shoe(PLACE_FIRST), params, retry=req.retry)
 
 
 def _place_second(ctx: SkillContext, req: SkillRequest, params: PickPlaceParams) -> MotionPlan:
-    return plan_place_second(ctx, req.the_shoe(PLACE_SECOND), req.the_first_x_axis(PLACE_SECOND), params)
+    return plan_place_second(ctx, req.the_shoe(PLACE_SECOND), req.the_first_x_axis(PLACE_SECOND), params,
+                             retry=req.retry)
 
 
 def _contact_place(ctx: SkillContext, req: SkillRequest, params: ContactPlaceParams) -> MotionPlan:
@@ -202,8 +207,17 @@ def _contact_place(ctx: SkillContext, req: SkillRequest, params: ContactPlacePar
                               retry=req.retry)
 
 
+def _contact_place_first(ctx: SkillContext, req: SkillRequest, params: ContactPlaceParams) -> MotionPlan:
+    return plan_contact_place_first(ctx, req.the_shoe(CONTACT_PLACE_FIRST), req.the_side(CONTACT_PLACE_FIRST),
+                                    params=params, retry=req.retry)
+
+
 def _take_out(ctx: SkillContext, req: SkillRequest, params: TakeOutParams) -> MotionPlan:
     return plan_take_out(ctx, req.the_shoe(TAKE_OUT), params)
+
+
+def _separate(ctx: SkillContext, req: SkillRequest, params: TakeOutParams) -> MotionPlan:
+    return plan_separate(ctx, req.the_shoe(SEPARATE), params, retry=req.retry)
 
 
 def _go_home(ctx: SkillContext, req: SkillRequest, params: HomeParams) -> MotionPlan:
@@ -216,7 +230,9 @@ TOPPLE_TOP = "topple_top"
 PLACE_FIRST = "place_first"
 PLACE_SECOND = "place_second"
 CONTACT_PLACE = "contact_place"
+CONTACT_PLACE_FIRST = "contact_place_first"
 TAKE_OUT = "take_out"
+SEPARATE = "separate"
 GO_HOME = "go_home"
 
 _SPEED = {"speed_scale": "speed_scale"}
@@ -243,9 +259,16 @@ _SPECS: tuple[SkillSpec[Any], ...] = (
               Outcome(ShoeState.SIDE, SideAfter.OPPOSITE_FIRST, in_box=True), ContactPlaceParams, _contact_place,
               {**_GRASP, "contact_offset_m": "offset_m"}, grasps=True,
               summary="drop over the rim near P_C, turned by contact and gravity"),
+    SkillSpec(CONTACT_PLACE_FIRST, Stage.PLACEMENT, Kind.PLACEMENT, Selection.FIRST_INTO_BOX, ShoeState.TOP,
+              Outcome(ShoeState.SIDE, SideAfter.CHOSEN, in_box=True), ContactPlaceParams, _contact_place_first,
+              {**_GRASP, "contact_offset_m": "offset_m"}, grasps=True,
+              summary="drop a top shoe over the rim near P_B into the empty box (after failed top topples)"),
     SkillSpec(TAKE_OUT, Stage.RECOVERY, Kind.RETRIEVAL, Selection.MISPLACED_IN_BOX, None,
               Outcome(None, SideAfter.KEPT), TakeOutParams, _take_out, _GRASP, grasps=True,
               summary="lift a misplaced shoe out of the box onto free table, as it lay"),
+    SkillSpec(SEPARATE, Stage.PRE_PLACEMENT, Kind.RELOCATION, Selection.CROWDED_TABLE_SHOE, None,
+              Outcome(None, SideAfter.KEPT), TakeOutParams, _separate, _GRASP, grasps=True,
+              summary="lift a shoe off the shoe it touches (or out of its roll's way) onto free table, as it lay"),
     SkillSpec(GO_HOME, Stage.FINISH, Kind.MOVE, Selection.NONE, None, Outcome(None, SideAfter.NONE), HomeParams,
               _go_home, _SPEED, summary="the arm back to its home configuration"),
 )

@@ -19,13 +19,14 @@ topple_top             turn 0.15 further                       press 2 mm shallo
 push                   sweep 15 mm further past the midline, either way
 contact_place          release 4 mm further inside (more       release 3 mm less far inside
                        overhang)
+place_first/second     its sole 5 mm from its wall, not at the trisection point, either way (the most
+                       room for the other shoe)
 =====================  ======================================  ======================================
 
 The figures per shoe type, and the changes that lost (pressing harder where the contact point was
 what failed, turning less where the shoe fell back), are in docs/skills.md, "Retries".
 
-Picks and placements keep their motion: a pick that missed is a pose read off, which the new
-perception corrects. Which shoe and which way (the other shoe of a pair where either would do, the
+A pick keeps its motion: a pick that missed is a pose read off, which the new perception corrects. Which shoe and which way (the other shoe of a pair where either would do, the
 other face after two tries that left the shoe as it was) is the decisions' part of a retry.
 """
 
@@ -34,7 +35,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from enum import StrEnum
 
-from skills.params import PushParams, ToppleParams
+from skills.params import PickPlaceParams, PushParams, ToppleParams
 
 
 class MissKind(StrEnum):
@@ -109,3 +110,16 @@ def retried_offset(offset: float, retry: Retry | None) -> float:
         return offset
     n = retry.attempt
     return offset + (CONTACT_FURTHER_IN * n if retry.last is MissKind.UNCHANGED else -CONTACT_LESS_IN * n)
+
+
+SOLE_AGAINST_WALL = 0.005
+"""A retried side placement puts the shoe's sole this far from its wall (``PickPlaceParams.sole_clearance``)."""
+
+
+def retried_placement(params: PickPlaceParams, retry: Retry | None) -> PickPlaceParams:
+    """A side placement's parameters for ``retry`` (unchanged for None): the sole against its wall, not at the
+    trisection point, leaving the other shoe the most room (a second shoe placed at the trisection point had
+    come to rest tilted on the first, again and again, when the first lay a little towards the middle)."""
+    if retry is None or params.sole_clearance is not None:
+        return params
+    return replace(params, sole_clearance=SOLE_AGAINST_WALL)

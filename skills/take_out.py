@@ -1,11 +1,16 @@
-"""take_out: lift a shoe out of the box and set it down on the table just as it was held.
+"""take_out and separate: lift a shoe and set it down on free table just as it was held.
 
-A shoe that lies in the box in a way the pair cannot keep (on its sole or sole up, or showing the
-same side as the other shoe) does not end the pair: taken out, it is a table shoe like any other,
-which the packing planner reorients and places again. The gripper neither turns nor rolls it on the
-way, so it lands in the state it had, showing the same side (the registry's outcome: state and side
-kept); where it lands is the free spot of the table's work area with the most room around it, since
-the next step is usually a topple, which needs room beside the shoe.
+take_out: a shoe that lies in the box in a way the pair cannot keep (on its sole or sole up, or
+showing the same side as the other shoe) does not end the pair: taken out, it is a table shoe like
+any other, which the packing planner reorients and places again. separate: a shoe that touches its
+partner on the table (a topple or push rolled it there) is moved off it: touching, the two are one
+blob to the camera, the fingers closing on one meet the other, and a topple rolls one into the
+other.
+
+The gripper neither turns nor rolls the shoe on the way, so it lands in the state it had, showing the
+same side (the registry's outcome: state and side kept); where it lands is the free spot of the
+table's work area with the most room around it, since the next step is usually a topple, which
+needs room beside the shoe.
 """
 
 from __future__ import annotations
@@ -18,13 +23,14 @@ from numpy.typing import NDArray
 
 from domain.perceived import PerceivedBox, PerceivedShoe, Perception
 from domain.scene import SHOE_AREA
-from skills.checks import DEFAULT_CHECKS, CheckConfig
+from skills.checks import CheckConfig
 from skills.geometry import validate_box, validate_shoe
 from skills.params import PickPlaceParams
-from skills.pick import add_pick
+from skills.pick import add_pick, grasp_clear_of_walls
 from skills.place import add_place, transfer_height
 from skills.plan import MotionPlan, PlanBuilder, SkillContext
-from skills.results import SkillPlanningError, planning
+from skills.results import SkillPlanningError, planning, precondition
+from skills.retry import Retry
 
 
 @dataclass(frozen=True)
@@ -37,17 +43,18 @@ class TakeOutParams(PickPlaceParams):
     """Least gap between the set-down shoe's footprint and any other shoe's or the box's."""
     grid: int = 7
     """Candidate spots per side of the work area."""
+    ample_room: float = 0.10
+    """separate: of the spots that leave at least this much room, the nearest to where the shoe lies (a short
+    move that leaves it mid-view; a retry takes the spot with the most room)."""
     tries: int = 6
     """Spots tried, best first, before the skill reports no reachable one."""
-    max_grasp_shift: float = 0.015
-    """How far off its toe-heel midpoint a shoe against a wall may be grasped, so the fingers clear the wall."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         (x0, x1), (y0, y1) = self.work_area
         if not (np.isfinite([x0, x1, y0, y1]).all() and x0 < x1 and y0 < y1):
             raise ValueError(f"work_area must be two increasing finite ranges, got {self.work_area}")
-        for name in ("clearance", "max_grasp_shift"):
+        for name in ("clearance", "ample_room"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be a non-negative length, got {getattr(self, name)}")
         if self.grid < 2 or self.tries < 1:
@@ -94,8 +101,9 @@ def box_footprint(box: PerceivedBox, wall: float = CheckConfig.wall_thickness) -
 
 
 def set_down_spots(perception: Perception, shoe: PerceivedShoe, box: PerceivedBox,
-                   params: TakeOutParams = DEFAULT_TAKE_OUT) -> list[NDArray[np.float64]]:
-    """Free spots for ``shoe`` on the table (xy), the most room around them first.
+                   params: TakeOutParams = DEFAULT_TAKE_OUT, near: bool = False) -> list[NDArray[np.float64]]:
+    """Free spots for ``shoe`` on the table (xy), the most room around them first; ``near``: those with
+    ``ample_room`` nearest to where the shoe lies first (a short move that leaves it mid-view), then the rest.
 
     A spot is free when the shoe's footprint there, with its present heading, keeps ``clearance`` from
     every other perceived shoe (on the table or in the box) and from the box.
@@ -110,24 +118,11 @@ def set_down_spots(perception: Perception, shoe: PerceivedShoe, box: PerceivedBo
         if room >= params.clearance:
             scored.append((room, spot))
     scored.sort(key=lambda s: -s[0])
+    if near:
+        here = np.asarray(shoe.position, dtype=float)[:2]
+        scored.sort(key=lambda s: (s[0] < params.ample_room, float(np.linalg.norm(s[1] - here))
+                                   if s[0] >= params.ample_room else -s[0]))
     return [spot for _, spot in scored]
-
-
-def grasp_clear_of_walls(shoe: PerceivedShoe, box: PerceivedBox, params: TakeOutParams = DEFAULT_TAKE_OUT,
-                         checks: CheckConfig = DEFAULT_CHECKS) -> NDArray[np.float64]:
-    """Where to grasp a shoe in the box (xy): its toe-heel midpoint, moved up to ``max_grasp_shift`` away from
-    any inner wall closer than the gripper's radius and margin, so that the lift out passes the plan checks
-    (a shoe dropped by contact lies with its sole against wall C)."""
-    centre = np.asarray(box.center, dtype=float)[:2]
-    xy = np.asarray(shoe.position, dtype=float)[:2].copy()
-    need = checks.gripper_radius + checks.wall_margin + 0.002
-    for axis, half in ((np.asarray(box.x_axis, dtype=float)[:2], box.size[0] / 2),
-                       (np.asarray(box.y_axis, dtype=float)[:2], box.size[1] / 2)):
-        along = float((xy - centre) @ axis)
-        room = half - abs(along)
-        if room < need:
-            xy -= np.sign(along) * axis * min(need - room, params.max_grasp_shift)
-    return xy
 
 
 def plan_take_out(ctx: SkillContext, shoe: PerceivedShoe, params: TakeOutParams = DEFAULT_TAKE_OUT) -> MotionPlan:
@@ -136,30 +131,47 @@ def plan_take_out(ctx: SkillContext, shoe: PerceivedShoe, params: TakeOutParams 
     Raises SkillPlanningError: a planning failure when no spot is free, or none of the best
     ``params.tries`` can be reached with a checked plan (the first refusal is named).
     """
+    return _plan_set_down(ctx, shoe, params, "take_out", from_box=True)
+
+
+def plan_separate(ctx: SkillContext, shoe: PerceivedShoe, params: TakeOutParams = DEFAULT_TAKE_OUT,
+                  retry: Retry | None = None) -> MotionPlan:
+    """Pick a table ``shoe`` off the shoe it touches (or out of its roll's way) and set it down, as it lay, on the
+    nearest spot with ``ample_room``; a ``retry`` (it left them crowded) on the spot with the most room.
+
+    Raises SkillPlanningError: a precondition failure for a shoe in the box, otherwise as :func:`plan_take_out`.
+    """
+    if any(s is shoe for s in ctx.perception.shoes_in_box):
+        raise precondition("separate moves a shoe on the table; this one is in the box (take_out lifts it out)")
+    return _plan_set_down(ctx, shoe, params, "separate", from_box=False, near=retry is None)
+
+
+def _plan_set_down(ctx: SkillContext, shoe: PerceivedShoe, params: TakeOutParams, skill: str,
+                   from_box: bool, near: bool = False) -> MotionPlan:
     validate_shoe(shoe)
     box = validate_box(ctx.perception.box)
-    spots = set_down_spots(ctx.perception, shoe, box, params)
+    spots = set_down_spots(ctx.perception, shoe, box, params, near=near)
     if not spots:
-        raise planning(f"take_out: no spot of the work area {params.work_area} leaves "
+        raise planning(f"{skill}: no spot of the work area {params.work_area} leaves "
                        f"{params.clearance * 1e3:.0f} mm around the shoe")
     refusals: list[str] = []
     for spot in spots[:params.tries]:
         try:
-            return _plan_to(ctx, shoe, box, spot, params)
+            return _plan_to(ctx, shoe, box, spot, params, skill, from_box)
         except SkillPlanningError as exc:
             refusals.append(str(exc))
-    raise planning(f"take_out: none of the {len(refusals)} best free spots can be reached; the first: {refusals[0]}")
+    raise planning(f"{skill}: none of the {len(refusals)} best free spots can be reached; the first: {refusals[0]}")
 
 
 def _plan_to(ctx: SkillContext, shoe: PerceivedShoe, box: PerceivedBox, spot: NDArray[np.float64],
-             params: TakeOutParams) -> MotionPlan:
-    builder = PlanBuilder(ctx, "take_out", params.speed_scale)
+             params: TakeOutParams, skill: str, from_box: bool) -> MotionPlan:
+    builder = PlanBuilder(ctx, skill, params.speed_scale)
     grasp = add_pick(builder, shoe, params, transfer_height(box, shoe, params), grasp_clear_of_walls(shoe, box, params))
     release_z = ctx.table_z + grasp.held_depth + params.release_gap
     add_place(builder, grasp, 0.0, np.array([spot[0], spot[1], ctx.table_z]), release_z, params,
               release_z + params.retreat_height, contact=False, where="the table")
     return builder.build(
-        f"on the table at ({spot[0]:.3f}, {spot[1]:.3f}) in the state it had in the box",
+        f"on the table at ({spot[0]:.3f}, {spot[1]:.3f}) in the state it had",
         shoe.state,
         shoe.visible_side,
         {"spot_x": float(spot[0]), "spot_y": float(spot[1])},

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -79,7 +79,7 @@ class FakeWorld:
     @classmethod
     def of(cls, combo: str, faults: dict[int, Fault] | None = None) -> FakeWorld:
         (s1, v1), (s2, v2) = COMBO_STATES[combo]
-        return cls([Shoe(s1, v1, 0.45, -0.2), Shoe(s2, v2, 0.65, -0.25)], faults or {})
+        return cls([Shoe(s1, v1, 0.45, -0.05), Shoe(s2, v2, 0.65, -0.30)], faults or {})  # 15 cm apart
 
     def perceive(self) -> Perception:
         self.perceptions += 1
@@ -88,8 +88,8 @@ class FakeWorld:
         box = PerceivedBox(p_a=BOX_CENTER, p_b=BOX_CENTER, p_c=BOX_CENTER, center=BOX_CENTER,
                            x_axis=np.array([1.0, 0, 0]), y_axis=np.array([0, 1.0, 0]), size=(0.3, 0.2, 0.1))
         return Perception(shoes=tuple(perceived(s.state, s.visible, s.x, s.y) for s in self.table_order),
-                          box=box, shoes_in_box=tuple(perceived(s.state, s.visible, 0.55, 0.27)
-                                                      for s in self.box_order))
+                          box=box, shoes_in_box=tuple(replace(perceived(s.state, s.visible, 0.55, 0.27), yaw=np.pi * i)
+                                                      for i, s in enumerate(self.box_order)))  # head to toe
 
     def apply(self, step: decisions.Step) -> None:
         """What the skill is meant to do, or the scripted fault for this execution."""
@@ -105,7 +105,11 @@ class FakeWorld:
         elif step.skill == decisions.TOPPLE_SIDE:
             shoe.state, shoe.visible = ShoeState.TOP, None
         elif step.skill == decisions.TAKE_OUT:
-            shoe.in_box, shoe.x, shoe.y = False, 0.40, 0.0  # set down on free table as it lay
+            shoe.in_box, shoe.x, shoe.y = False, 0.30, 0.15  # set down on free table as it lay
+        elif step.skill == decisions.SEPARATE:
+            shoe.x, shoe.y = 0.30, 0.15  # off the shoe it touched, as it lay
+        elif step.skill == decisions.CONTACT_PLACE_FIRST:  # tips onto its side against wall B
+            shoe.state, shoe.visible, shoe.in_box = ShoeState.SIDE, step.want_visible, True
         elif step.skill == decisions.CONTACT_PLACE:
             first = self.box_order[0].visible
             shoe.state, shoe.visible, shoe.in_box = ShoeState.SIDE, None if first is None else first.opposite(), True

@@ -1,4 +1,5 @@
-"""`cell perception synth|train|eval`: synthetic data, KeypointNet training and the paper's metrics."""
+"""`cell perception synth|import|train|calibrate|eval`: synthetic and imported data, KeypointNet training and the
+paper's metrics."""
 
 from __future__ import annotations
 
@@ -40,6 +41,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(func=_train)
 
+    imp = sub.add_parser("import", help="import a CVAT or Label Studio COCO keypoints export as a dataset folder")
+    imp.add_argument("source", type=Path, help="the export: a .zip or its unpacked folder")
+    imp.add_argument("--from", dest="tool", required=True, choices=("cvat", "label-studio"),
+                     help="the labelling tool that wrote it (docs/perception.md, 'Real frames')")
+    imp.add_argument("--out", required=True, type=Path, help="dataset folder to write (new)")
+    imp.add_argument("--keypoints", default=None, metavar="NAMES",
+                     help="CVAT: the tool's point names, ours=theirs,... (default: the same names); Label Studio: "
+                          "our five names in the labels' model_index order (default: toe,heel,topline,outside,inside)")
+    imp.add_argument("--category", default=None,
+                     help="CVAT: the skeleton label of the shoes (default: the one named shoe, or the only one)")
+    imp.set_defaults(func=_import)
+
     cal = sub.add_parser("calibrate", help="choose the visibility threshold on a held-out set, store it in WEIGHTS")
     cal.add_argument("--data", required=True, type=Path, nargs="+",
                      help="labelled COCO keypoints folder(s), pooled (not the test set)")
@@ -79,6 +92,25 @@ def _train(args: argparse.Namespace) -> int:
                       seed=args.seed, threads=args.threads, limit=args.limit, net=net)
     result = train(args.data, args.out, cfg, resume=args.resume, progress=not args.quiet, init=args.init)
     print(f"wrote {result['weights']} (checkpoint {result['checkpoint']})")
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from perception.dataset import DatasetError
+    from perception.importers import import_export
+
+    names: dict[str, str] | list[str] | None = None
+    if args.keypoints:
+        parts = [p.strip() for p in args.keypoints.split(",") if p.strip()]
+        names = dict(p.split("=", 1) for p in parts) if all("=" in p for p in parts) else parts
+    try:
+        summary = import_export(args.source, args.out, args.tool, names, args.category)
+    except (OSError, DatasetError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {summary.annotations}: {summary.shoes} shoes in {summary.images} frames")
+    for why in summary.skipped:
+        print(f"skipped {why}", file=sys.stderr)
     return 0
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
+from cell.faults import CATALOGUE
 from cell.runtime.pairs import PAIR_TIMEOUT_S, STAGES, PairHooks, pack_pair, pick_combo, simulated_shoe
 from cell.runtime.production_log import ProductionLogError
 from cell.tools.observing import open_observers, print_written
@@ -117,9 +118,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     p.add_argument("--fault", action="append", default=[], metavar="NAME[@STEP]",
                    help="simulated station (embedded, --in-process, or a --config with station.simulated = true, "
                         "added to its [faults]): inject a fault in every pair, at the STEP-th skill (default the "
-                        "first it applies to); repeatable. Names: slip, topple_overshoot, contact_wrong, camera_lost, "
-                        "camera_black, depth_holes, camera_stall, protective_stop, estop, gripper_no_close, device_killed, "
-                        "camera_killed, link_drop, heartbeat_stall, malformed_flood, capture_flood (docs/operations.md)")
+                        f"first it applies to); repeatable. Names: {', '.join(CATALOGUE)} (docs/operations.md)")
     p.add_argument("--in-process", action="store_true",
                    help="tests/benchmarks only: call the simulated devices directly instead of over zenoh")
     p.set_defaults(func=run)

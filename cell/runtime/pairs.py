@@ -46,6 +46,8 @@ IDLE_TICK_S = 0.001
 """Between ticks when no skill is running (a leaf waiting on something else)."""
 
 STAGES: dict[str, str] = {name: str(spec.stage) for name, spec in SKILLS.items()}
+SKILL_COLUMN = max(len(name) for name in SKILLS)
+"""Width of the progress lines' skill column: the longest skill name."""
 """Stage of the paper's planner each skill belongs to (skills.registry; for the progress a person reads)."""
 
 
@@ -135,15 +137,18 @@ def pack_pair(station: Station, spec: TreeSpec, combo: str, seed: int, quiet: bo
         print(f"{label}: {spec.shoe_type}, {combo}, seed {seed}", file=out, flush=True)
     world = station.local_world
     last_episode = None if world is None else world.last_result
-    shown = judged = 0
+    shown = judged = switched = 0
 
     def report_steps() -> None:
-        nonlocal shown, judged, last_episode
+        nonlocal shown, judged, switched, last_episode
         if not quiet:  # what the perception after a step made of it: its goal achieved or missed
             while judged < shown and progress.steps[judged].goal is not None:
                 step = progress.steps[judged]
-                print(f"  {'':<14} {'':<13} goal {step.goal}", file=out, flush=True)
+                print(f"  {'':<14} {'':<{SKILL_COLUMN}} goal {step.goal}", file=out, flush=True)
                 judged += 1
+            for change in progress.fallbacks[switched:]:  # a strategy change the misses called for
+                print(f"  {'':<14} {'':<{SKILL_COLUMN}} strategy: {change}", file=out, flush=True)
+            switched = len(progress.fallbacks)
             if judged < shown and progress.steps[judged].skill == decisions.GO_HOME:
                 judged += 1  # the go-home has no goal to judge
         for step in progress.steps[shown:]:
@@ -152,7 +157,7 @@ def pack_pair(station: Station, spec: TreeSpec, combo: str, seed: int, quiet: bo
             if not quiet:
                 shoe = f" shoe {step.shoe_state}" if step.shoe_state else ""
                 said = "executed" if step.result == "success" else step.result  # the motion, not the goal
-                print(f"  {STAGES.get(step.skill, ''):<14} {step.skill:<13} {said:<22} "
+                print(f"  {STAGES.get(step.skill, ''):<14} {step.skill:<{SKILL_COLUMN}} {said:<22} "
                       f"robot {step.robot_time_s:5.1f} s{shoe}  {step.message}".rstrip(), file=out, flush=True)
             if recorder is not None:
                 recorder.tree(root, f"{step.skill}: {step.result}")
@@ -201,7 +206,8 @@ def pack_pair(station: Station, spec: TreeSpec, combo: str, seed: int, quiet: bo
                "toppling_count": progress.toppling_count, "retries": progress.retries,
                "robot_time_s": round(sum(s.robot_time_s for s in progress.steps), 3),
                "wall_time_s": round(time.monotonic() - started, 3),
-               "steps": [s.to_json() for s in progress.steps], "failure": failure, "final": final,
+               "steps": [s.to_json() for s in progress.steps], "fallbacks": list(progress.fallbacks),
+               "failure": failure, "final": final,
                "perception_problems": list(progress.perception_problems)}
     if interrupted is not None:
         summary["interrupted"] = interrupted

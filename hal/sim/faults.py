@@ -40,7 +40,7 @@ STALL_S = 10.0
 STALL_MARGIN_S = 0.5
 """heartbeat_stall: the silence starts at least the watchdog plus this before the motion's end."""
 FAULT_SCHEMA = "shoepack.sim_fault/1"
-WORLD_FAULTS = frozenset({"slip", "topple_overshoot", "contact_wrong", "empty_grasp"})
+WORLD_FAULTS = frozenset({"slip", "topple_overshoot", "topple_stuck", "contact_wrong", "empty_grasp"})
 CAMERA_FAULTS = frozenset({"camera_lost", "camera_black", "depth_holes", "camera_stall"})
 MID_MOTION_FAULTS = frozenset({"protective_stop", "estop", "device_killed", "link_drop", "heartbeat_stall"})
 KILLS = {"device_killed": (ARM, GRIPPER, CAMERA), "link_drop": (ARM, GRIPPER, CAMERA), "camera_killed": (CAMERA,)}

@@ -71,7 +71,12 @@ GRASP_Z_BELOW, GRASP_Z_ABOVE = 0.05, 0.02
 """The TCP must be between top-surface - below and top-surface + above (m) to grasp."""
 RELEASE_JITTER = 0.002
 """Sd (m) of how the soft fingers shift a shoe sideways as they open."""
-FAULTS = ("slip", "topple_overshoot", "contact_wrong", "empty_grasp")
+FAULTS = ("slip", "topple_overshoot", "topple_stuck", "contact_wrong", "empty_grasp")
+SWEEP_FAULTS = frozenset({"topple_overshoot", "topple_stuck"})
+"""Faults that perturb a topple or push: armed, they act from the skill's first contact with a shoe to its end
+(the next close of the fingers), since one topple touches the shoe in several motions."""
+STUCK_FORCE = 0.1
+"""topple_stuck: the share of the finger's sampled force the section physics gets (too little to tip a shoe)."""
 GRAVITY = 9.81
 END_WALL_TOLERANCE = 0.005
 """How far (m) a released shoe may reach past an end wall of the box (the soft upper gives) before it rests on it."""
@@ -111,6 +116,8 @@ class CellWorld:
         self._held: int | None = None
         self._grip: NDArray[np.float64] | None = None  # shoe pose in the TCP frame while held
         self._faults: set[str] = set()
+        self._sweep_faults: set[str] = set()
+        """Topple faults met by a contact of the skill running now (they act on all its contacts)."""
         self.stamp = 0.0
         self.events: list[dict[str, Any]] = []
         self.last_result: sec.SectionResult | None = None
@@ -246,6 +253,7 @@ class CellWorld:
     def on_gripper(self, closed: bool, q: NDArray[np.float64]) -> bool:
         tcp = self.robot.tcp_pose(np.asarray(q, dtype=float), self._data)
         if closed:
+            self._sweep_faults.clear()  # the next skill starts: a topple's perturbation ended with its skill
             if self._held is None and "empty_grasp" in self._faults:  # the hold signal lies: nothing is held
                 self._faults.discard("empty_grasp")
                 self.events.append({"event": "empty_grasp"})
@@ -412,15 +420,27 @@ class CellWorld:
         return [((float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
                 for a, b in zip(corners, corners[1:] + corners[:1], strict=True)]
 
+    def _over_box(self, shoe: _Shoe) -> bool:
+        """Whether the shoe's plan footprint is centred over the box (inside it or on its rim, poking out): the
+        box's walls hold it, the table's plan-view contact (which knows only the walls' outsides) does not."""
+        centre = self._plan_footprint(shoe).pose
+        rel = np.array([centre.x, centre.y]) - np.asarray(self.box.center, dtype=float)[:2]
+        bx, by = np.asarray(self.box.x_axis, dtype=float)[:2], np.asarray(self.box.y_axis, dtype=float)[:2]
+        return bool(abs(rel @ bx) <= self.box.size[0] / 2 + self.box.wall
+                    and abs(rel @ by) <= self.box.size[1] / 2 + self.box.wall)
+
     def _shove_others(self, index: int, before: tuple[NDArray[np.float64], NDArray[np.float64]]) -> None:
         """Shoe ``index`` moved from ``before`` (position, rotation) to where it is: every other table shoe
-        it ran into on the way is pushed and turned by the plan-view contact (hal.sim.plan_contact)."""
+        it ran into on the way is pushed and turned by the plan-view contact (hal.sim.plan_contact). A shoe
+        over the box (in it, or on its rim) is the box's walls' to hold: pushed in plan, which knows only
+        the walls' outer faces, it went through them."""
         moved = self._shoes[index]
         if moved.in_box:  # inside its walls the section physics holds it (with the first shoe, if any)
             return
         if np.allclose(moved.position, before[0], atol=1e-6) and np.allclose(moved.rotation, before[1], atol=1e-9):
             return
-        others = [j for j, s in enumerate(self._shoes) if j != index and not s.held and not s.in_box]
+        others = [j for j, s in enumerate(self._shoes)
+                  if j != index and not s.held and not s.in_box and not self._over_box(s)]
         if not others:
             return
         start = self._plan_footprint(moved, before).pose
@@ -544,9 +564,13 @@ class CellWorld:
             return 0.0
         path = section_finger_path(t, poses, u, self.table_z)
         params = sec.sample_params(self.shoe_model, self._rng, self.box_model)
-        if "topple_overshoot" in self._faults:
-            self._faults.discard("topple_overshoot")
+        for fault in SWEEP_FAULTS & self._faults:  # from the first contact on, for every contact of the skill
+            self._faults.discard(fault)
+            self._sweep_faults.add(fault)
+        if "topple_overshoot" in self._sweep_faults:
             params = replace(params, finger_force=params.finger_force * 2.0)
+        if "topple_stuck" in self._sweep_faults:  # a shoe stiffer or heavier than modelled: the finger cannot tip it
+            params = replace(params, finger_force=params.finger_force * STUCK_FORCE)
         cut = self._box_cut(shoe, frame) if shoe.in_box or self._on_end_wall(shoe) else None
         box_section, centre = cut if cut is not None else (None, 0.0)
         start = replace(start, y=start.y - centre)

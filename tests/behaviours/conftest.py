@@ -35,6 +35,6 @@ def bottom_and_side(
 
     def make() -> Perception:
         return Perception(shoes=(perceived(ShoeState.BOTTOM, None, 0.5, 0.0),
-                                 perceived(ShoeState.SIDE, VisibleSide.INSIDE, 0.6, 0.0)))
+                                 perceived(ShoeState.SIDE, VisibleSide.INSIDE, 0.5, -0.2)))
 
     return make

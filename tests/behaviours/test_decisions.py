@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 
 from behaviours import decisions as d
+from behaviours import room
+from domain.perceived import Perception
 from domain.scene import COMBINATIONS, ShoeState, VisibleSide
 
 if TYPE_CHECKING:
@@ -149,12 +151,46 @@ def test_a_free_push_rolls_the_shoe_away_from_its_partner(
         outward: tuple[float, float], want: VisibleSide, pack_params: Callable[..., PackParams]) -> None:
     """The partner lies at +y. Leaving OUTSIDE up lands the inside face: the shoe rolls along -outward.
     Rolling across the line to the partner (outward along x) either way will do: the preferred side."""
-    bottom = d.ShoeView(ShoeState.BOTTOM, None, False, 0, 0.1, (0.0, 0.0), outward)
-    top = d.ShoeView(ShoeState.TOP, None, False, 1, 0.2, (0.0, 0.2), (1.0, 0.0))
+    bottom = d.ShoeView(ShoeState.BOTTOM, None, False, 0, 0.1, (0.49, -0.2), outward)
+    top = d.ShoeView(ShoeState.TOP, None, False, 1, 0.2, (0.49, 0.0), (1.0, 0.0))
     step = d.step_for(d.PUSH, d.Situation((bottom, top)), pack_params())
     assert step.want_visible is want
     topple = d.step_for(d.TOPPLE_TOP, d.Situation((replace(bottom, state=ShoeState.TOP), top)), pack_params())
     assert topple.want_visible is want
+
+
+def _box_at(x: float, y: float) -> room.BoxFootprint:
+    return room.BoxFootprint((x, y), (1.0, 0.0), (0.17, 0.12))
+
+
+@pytest.mark.parametrize(("outward", "want"), [((0.0, 1.0), OUTSIDE), ((0.0, -1.0), INSIDE)])
+def test_a_free_push_does_not_roll_the_shoe_against_the_box(
+        outward: tuple[float, float], want: VisibleSide, pack_params: Callable[..., PackParams]) -> None:
+    """The box stands 8 cm beyond the shoe's flank at +y: rolled that way the shoe would lean on it (the box's
+    outline breaks to the camera), so it rolls the other way, though its partner (far off at -x) allows either."""
+    bottom = d.ShoeView(ShoeState.BOTTOM, None, False, 0, 0.1, (0.49, -0.2), outward)
+    top = d.ShoeView(ShoeState.TOP, None, False, 1, 0.3, (0.20, -0.2), (1.0, 0.0))
+    sit = d.Situation((bottom, top), box_footprint=_box_at(0.49, 0.0))
+    assert sit.box_footprint is not None and sit.box_footprint.distance(np.array([0.49, -0.2])) == pytest.approx(0.08)
+    assert d.step_for(d.PUSH, sit, pack_params()).want_visible is want
+    assert d.step_for(d.PUSH, d.Situation((bottom, top)), pack_params()).want_visible is OUTSIDE  # no box: preferred
+
+
+def test_a_free_topple_does_not_roll_the_shoe_out_of_the_shoe_area(pack_params: Callable[..., PackParams]) -> None:
+    """At the area's -y edge, rolled further out the shoe leaves the camera's view: it rolls inwards, even
+    towards its partner when that one lies far enough off."""
+    edge = d.ShoeView(ShoeState.TOP, None, False, 0, 0.3, (0.49, -0.31), (0.0, -1.0))
+    partner = d.ShoeView(ShoeState.TOP, None, False, 1, 0.3, (0.49, 0.0), (1.0, 0.0))
+    # Leaving OUTSIDE up rolls along -outward (+y, inwards, towards the partner 31 cm off).
+    assert d.step_for(d.TOPPLE_TOP, d.Situation((edge, partner)), pack_params()).want_visible is OUTSIDE
+    assert d.step_for(d.TOPPLE_TOP, d.Situation((replace(edge, outward=(0.0, 1.0)), partner)),
+                      pack_params()).want_visible is INSIDE
+
+
+def test_box_footprint_distance_is_signed() -> None:
+    box = _box_at(0.5, 0.1)
+    assert box.distance(np.array([0.5, 0.1])) == pytest.approx(-0.12)  # the centre: the nearer long wall 12 cm off
+    assert box.distance(np.array([0.5 + 0.17 + 0.03, 0.1 + 0.12 + 0.04])) == pytest.approx(0.05)  # off a corner
 
 
 def test_a_partner_on_its_side_still_decides_the_side_whichever_way_that_rolls(
@@ -247,3 +283,82 @@ def test_a_box_shoe_with_its_sole_to_wall_c_is_seen_so_from_its_keypoints() -> N
             (view,) = d.situation_from(perception).box
             ways.add(view.sole_to_c)
     assert ways == {True, False}  # half the ways a side shoe can lie put its sole to wall C
+
+
+def _pair_at(y_apart: float) -> Perception:
+    from tests.fakes import perceived
+
+    return Perception(shoes=(perceived(ShoeState.TOP, None, 0.45, -0.05),
+                             perceived(ShoeState.SIDE, INSIDE, 0.50, -0.05 - y_apart)))
+
+
+def test_table_shoes_whose_footprints_come_within_a_centimetre_touch_and_are_parted_first(
+        pack_params: Callable[..., PackParams]) -> None:
+    """Side by side (10 cm wide each): 5 mm of table between them is touching, 2 cm is not. Touching, the
+    pair is parted before any other step, even a placeable one (top+side with contact)."""
+    touching = d.situation_from(_pair_at(0.105))
+    apart = d.situation_from(_pair_at(0.12))
+    assert all(s.touching for s in touching.table) and not any(s.touching for s in apart.table)
+    assert d.PREDICATES["needs_room"](touching, pack_params())
+    assert d.decide(apart, pack_params()) is not None and d.decide(apart, pack_params()).skill == d.PLACE_FIRST
+    step = d.decide(touching, pack_params())
+    assert step is not None and step.skill == d.SEPARATE and step.shoe is not None and step.shoe.touching
+    # Room to work is the separation's goal, not a step of the progress measure: a push that left the shoes
+    # touching still did what it was for.
+    assert d.remaining_steps(touching, pack_params()) == d.remaining_steps(apart, pack_params())
+    path = d.plan_path(touching, pack_params())
+    assert path is not None and path[0].skill == d.SEPARATE and d.crowded(touching) and not d.crowded(apart)
+
+
+def test_a_shoe_seen_alone_or_with_a_footprint_that_is_not_finite_touches_nothing() -> None:
+    from tests.fakes import perceived
+
+    lone = d.situation_from(Perception(shoes=(perceived(ShoeState.TOP, None, 0.45, -0.05),)))
+    assert not lone.table[0].touching
+    nan = replace(perceived(ShoeState.TOP, None, 0.45, -0.15), yaw=float("nan"))
+    assert not d.situation_from(Perception(shoes=(perceived(ShoeState.TOP, None, 0.45, -0.05), nan))).table[0].touching
+
+
+def test_a_shoe_whose_forced_roll_would_land_on_its_partner_is_moved_to_room_first(
+        pack_params: Callable[..., PackParams]) -> None:
+    """side+bottom: the sole-up shoe must end showing the side opposite its partner's, which fixes its roll. Here
+    that roll runs towards the partner 15 cm off: it would land on it, so it is set down elsewhere first; the
+    other face pointing there, the roll runs away and nothing moves first."""
+    from tests.fakes import perceived
+
+    def pair(outward_y: float, state: ShoeState = ShoeState.BOTTOM) -> d.Situation:
+        bottom = replace(perceived(state, None, 0.45, -0.05), keypoints=_flanks(0.45, -0.05, outward_y))
+        partner = perceived(ShoeState.SIDE, INSIDE, 0.45, -0.20)
+        return d.situation_from(Perception(shoes=(bottom, partner)))
+
+    # The partner shows its inside, so the sole-up shoe must end outside up: it rolls along -outward.
+    towards = pair(outward_y=1.0)  # -outward points at the partner (-y)
+    assert [s.roll_blocked for s in towards.table] == [True, False] and not any(s.touching for s in towards.table)
+    step = d.decide(towards, pack_params())
+    assert step is not None and step.skill == d.SEPARATE and step.shoe is towards.table[0]
+    away = pair(outward_y=-1.0)
+    assert not any(s.crowded for s in away.table)
+    assert d.decide(away, pack_params()).skill == d.PUSH  # type: ignore[union-attr]
+    assert d.remaining_steps(towards, pack_params()) == d.remaining_steps(away, pack_params())
+    # A top shoe there is placed by contact as it lies: no roll, nothing to move.
+    assert not any(s.crowded for s in pair(outward_y=1.0, state=ShoeState.TOP).table)
+
+
+def _flanks(x: float, y: float, outward_y: float) -> np.ndarray:
+    """Keypoints of a shoe along +x at (x, y) whose outside keypoint lies ``outward_y`` (+-1) of its inside one."""
+    kp = np.zeros((5, 3))
+    kp[:, 0], kp[:, 1] = x, y
+    kp[0, 0], kp[1, 0] = x + 0.14, x - 0.14  # toe, heel
+    kp[3, 1], kp[4, 1] = y + 0.04 * outward_y, y - 0.04 * outward_y  # outside, inside
+    return kp
+
+
+def test_two_box_shoes_with_one_heading_are_no_packed_pair() -> None:
+    """Inside+outside is not enough: a packed pair lies head to toe. Two shoes read with one heading (a blob
+    split in two that was not the pair) are not confirmed; the one farther from P_B comes out."""
+    first = d.ShoeView(ShoeState.SIDE, OUTSIDE, True, 0, from_first_spot=0.05, heading=(1.0, 0.0))
+    second = d.ShoeView(ShoeState.SIDE, INSIDE, True, 1, from_first_spot=0.12, heading=(-1.0, 0.0))
+    assert d.is_packed(d.Situation(box=(first, second)))
+    assert d.is_packed(d.Situation(box=(first, replace(second, heading=None))))  # unknown: the sides decide
+    parallel = d.Situation(box=(first, replace(second, heading=(0.98, 0.2))))
+    assert not d.is_packed(parallel) and d.misplaced_in_box(parallel) is parallel.box[1]

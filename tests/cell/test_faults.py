@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import re
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -39,9 +40,9 @@ def _station(camera_checked: bool = False, seed: int = 1) -> DirectStation:
     return station
 
 
-def _run(station: Any, fault: str, combo: str, seed: int = 1) -> tuple[list[dict[str, Any]], FaultInjector,
-                                                                       CellStateMachine, CellRuntime]:
-    injector = FaultInjector(parse_faults([fault]), seed=seed).attach(station)
+def _run(station: Any, fault: str | list[str], combo: str, seed: int = 1,
+         ) -> tuple[list[dict[str, Any]], FaultInjector, CellStateMachine, CellRuntime]:
+    injector = FaultInjector(parse_faults([fault] if isinstance(fault, str) else fault), seed=seed).attach(station)
     machine = CellStateMachine()
     runtime = CellRuntime(station, load_tree("sports"), machine, quiet=True, faults=injector, pair_timeout_s=60)
     try:
@@ -110,6 +111,35 @@ def test_a_topple_overshoot_fires_at_the_topple_and_the_pair_still_packs() -> No
     assert [(f.name, f.skill) for f in injector.fired] == [("topple_overshoot", "topple_top")]
     assert summaries[0]["success"] is True, summaries[0]["failure"]  # the closed loop absorbs the overshoot
     assert machine.state is State.COMPLETE
+
+
+def _run_faults(faults: list[str], combo: str, seed: int = 1, perception: str = "oracle",
+                ) -> tuple[list[dict[str, Any]], FaultInjector, CellStateMachine]:
+    summaries, injector, machine, _ = _run(DirectStation.create("sports", "sports", seed=seed, perception=perception),
+                                           faults, combo, seed)
+    return summaries, injector, machine
+
+
+@pytest.mark.parametrize("perception", ["oracle", "keypointnet"])
+def test_top_shoes_that_will_not_topple_are_packed_by_two_contact_drops(perception: str) -> None:
+    """Both topples of top+top fail (the finger cannot tip the shoe): the tree changes strategy, the first
+    shoe goes in by a drop over wall B, the second by the drop over wall C."""
+    summaries, injector, machine = _run_faults(["topple_stuck@1", "topple_stuck@2"], "top+top",
+                                               perception=perception)
+    assert [(f.name, f.skill) for f in injector.fired] == [("topple_stuck", "topple_top")] * 2
+    steps = [(s["skill"], s["goal"]) for s in summaries[0]["steps"]]
+    assert steps == [("topple_top", "missed"), ("topple_top", "missed"), ("contact_place_first", "achieved"),
+                     ("contact_place", "achieved")], steps
+    assert len(summaries[0]["fallbacks"]) == 1 and "over wall B" in summaries[0]["fallbacks"][0]
+    assert summaries[0]["success"] and machine.state is State.COMPLETE
+
+
+def test_an_emergency_stop_during_the_first_contact_drop_aborts_with_no_motion_after_it() -> None:
+    summaries, injector, machine = _run_faults(["topple_stuck@1", "topple_stuck@2", "estop@3"], "top+top")
+    assert [(f.name, f.skill) for f in injector.fired][-1] == ("estop", "contact_place_first")
+    assert machine.state is State.ABORTED and not summaries[0]["success"]
+    assert [(s["skill"], s["result"]) for s in summaries[0]["steps"]][-1] == ("contact_place_first", "canceled")
+    assert injector.motions.after(injector.stops[0][1]) == 0
 
 
 CAMERA_FRAME_FAULTS = ["camera_lost", "camera_black", "depth_holes", "camera_stall"]
@@ -378,4 +408,4 @@ def test_each_step_says_whether_its_goal_was_achieved_apart_from_whether_its_mot
     assert goals[0] == ("place_first", "postcondition_failure", "missed")
     assert [g for _, _, g in goals].count("missed") == summary["retries"] == 1
     assert all(g == "achieved" for _, r, g in goals if r == "success")  # here every executed motion did its job
-    assert "place_first   executed" in captured.err and "goal missed" in captured.err
+    assert re.search(r"place_first +executed", captured.err) and "goal missed" in captured.err

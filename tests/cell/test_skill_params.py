@@ -56,7 +56,8 @@ def test_planner_params_gives_every_planner_the_trees_speed_and_the_grasps_its_p
     assert {name: type(p) for name, p in given.items()} == {name: s.params_type for name, s in SKILLS.items()}
     assert {p.speed_scale for p in given.values()} == {0.3}
     grasped = {name: p.grip_pressure for name, p in given.items() if isinstance(p, PickPlaceParams)}
-    assert grasped == {"place_first": 0.6, "place_second": 0.6, "contact_place": 0.6, "take_out": 0.6}  # they grasp
+    assert grasped == {"place_first": 0.6, "place_second": 0.6, "contact_place": 0.6, "contact_place_first": 0.6,
+                       "take_out": 0.6, "separate": 0.6}  # they grasp
     assert {n for n, s in SKILLS.items() if s.grasps} == set(grasped)
     contact = given["contact_place"]
     assert isinstance(contact, ContactPlaceParams) and contact.offset_m == 0.02

@@ -99,6 +99,20 @@ def test_a_clear_contradiction_of_an_established_belief_is_perceived_again_not_g
     assert belief.update(swapped).ok  # it counted: a contradiction that persists wears the belief down
 
 
+def test_a_box_shoe_that_stayed_keeps_its_state_but_takes_its_side_from_the_handedness_as_it_grew() -> None:
+    """The first shoe lay in the box read inside up (a faint cue, the pair's belief then no better); its
+    partner, toppled top up, now shows its flanks clearly: the belief turns, and the shoe that stayed
+    in the box shows the side that handedness gives it, not the one it was first read with."""
+    belief = PairBelief()
+    first = seen(LEFT, SIDE, OUT, x=0.55, y=0.2, yaw=0.0, cue=-0.4)  # truly outside up, read inside up
+    partner = seen(RIGHT, SIDE, OUT, x=0.40, y=-0.2, cue=-0.5)  # truly outside up, read inside up too
+    assert sides(belief.update(frame(partner, first, in_box=1))) == [IN, IN]  # swapped: both wrong
+    toppled = seen(RIGHT, TOP, x=0.45, y=-0.25)  # the partner toppled top up: both flanks in view
+    again = belief.update(frame(toppled, first, in_box=1))
+    assert sides(again) == [None, OUT]
+    assert again.shoes_in_box[0].state is SIDE and again.ok
+
+
 @pytest.mark.parametrize("combo", COMBINATIONS)
 def test_ground_truth_passes_through_unchanged(combo: str) -> None:
     from domain.catalogue.loader import load_box, load_shoe

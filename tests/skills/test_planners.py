@@ -12,7 +12,7 @@ import pytest
 from domain.scene import BoxPlacement, Handedness, ShoeState, VisibleSide
 from hal.robot import default_robot
 from skills.checks import check_plan
-from skills.contact_place import plan_contact_place
+from skills.contact_place import plan_contact_place, plan_contact_place_first
 from skills.geometry import eq5_grasp_angle
 from skills.place import first_shoe_x_axis, plan_place_first, plan_place_second
 from skills.plan import ArmMotion, GripperAction, MotionPlan
@@ -139,6 +139,39 @@ def test_contact_place_heads_along_the_box_whatever_the_first_shoes_estimated_ya
 
 
 @pytest.mark.parametrize("want", [VisibleSide.INSIDE, VisibleSide.OUTSIDE])
+@pytest.mark.parametrize("hand", [Handedness.LEFT, Handedness.RIGHT])
+def test_contact_place_first_drops_over_wall_b_the_way_that_leaves_the_wanted_side_up(
+        want: VisibleSide, hand: Handedness, context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene],
+        scene_box: BoxPlacement) -> None:
+    """The face towards wall B turns up as the shoe tips in: of the two headings along the box, the one
+    that puts the wanted face there (its outside keypoint towards +Y_box for the outside)."""
+    ctx, (shoe,) = context(shoe_in_scene(ShoeState.TOP, hand=hand))
+    plan = plan_contact_place_first(ctx, shoe, want, offset_m=0.012)
+    release = _gripper_before(plan, "release the shoe")
+    p_b = scene_box.keypoints()["P_B"]
+    assert np.allclose(release[:2, 3], (p_b - 0.012 * scene_box.y_axis)[:2], atol=1e-4)
+    assert _step(plan, "lower into place").contact
+    assert plan.expected_state is ShoeState.SIDE and plan.expected_visible is want
+    x_after = first_shoe_x_axis(plan)
+    assert abs(float(x_after @ scene_box.x_axis)) == pytest.approx(1.0, abs=1e-6)
+    # Where the outside faces once the shoe is turned to x_after: +Y_box (wall B) leaves the outside up.
+    y_after = np.cross([0.0, 0.0, 1.0], x_after)  # the shoe's Y, flat on the table
+    outside_towards_b = float(hand.outside_sign * y_after @ scene_box.y_axis) > 0
+    assert outside_towards_b is (want is VisibleSide.OUTSIDE)
+
+
+def test_contact_place_first_needs_an_empty_box_and_a_top_shoe(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
+    ctx, (shoe, side) = context(shoe_in_scene(ShoeState.TOP), shoe_in_scene(ShoeState.SIDE, VisibleSide.OUTSIDE))
+    in_box = replace(ctx, perception=replace(ctx.perception, shoes=(shoe,), shoes_in_box=(side,)))
+    with pytest.raises(SkillPlanningError, match="needs an empty box, it holds 1") as err:
+        plan_contact_place_first(in_box, shoe, VisibleSide.OUTSIDE)
+    assert err.value.status is SkillStatus.PRECONDITION_FAILURE
+    with pytest.raises(SkillPlanningError, match="needs a top-state shoe"):
+        plan_contact_place_first(ctx, side, VisibleSide.OUTSIDE)
+
+
+@pytest.mark.parametrize("want", [VisibleSide.INSIDE, VisibleSide.OUTSIDE])
 def test_push_direction_follows_the_wanted_side(
         want: VisibleSide, context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
     ctx, (shoe,) = context(shoe_in_scene(ShoeState.BOTTOM))
@@ -221,7 +254,7 @@ def test_every_registry_record_plans_its_own_skill_from_its_own_params_type(
     named as the skill, for a shoe in the state the record says it takes."""
     tree = {"speed_scale": 0.5, "grip_pressure": 0.7, "contact_offset_m": 0.012, "side_topple": "paper"}
     assert set(SKILLS) == {"push", "topple_side", "topple_top", "place_first", "place_second", "contact_place",
-                           "take_out", "go_home"}
+                           "contact_place_first", "take_out", "separate", "go_home"}
     for name, spec in SKILLS.items():
         state = spec.state or ShoeState.SIDE
         second = spec.selection is Selection.LAST_INTO_BOX

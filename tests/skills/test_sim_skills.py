@@ -4,7 +4,7 @@ The simulator samples physical parameters (friction, compliance, finger force) p
 rates. Each case runs six seeded scenes and asserts a rate where the paper reports the transition as
 reliable: top -> side for sports (10/10), high heels (9/10) and leather (7/10); side -> top for sports
 (9/10), leather and sandals (10/10); bottom -> side for sports (9/10) and sandals (8/10); both placements
-(side + side pair, contact over wall C). A failure may leave the shoe as it was or over-rotate it past the
+(side + side pair, contact over wall C) and the first shoe by contact over wall B. A failure may leave the shoe as it was or over-rotate it past the
 target (the paper's failure mode), never show the wrong face. Cases the simulator does not reproduce are
 listed with numbers in docs/skills.md (scripts/bench_skills.py --sim-matrix N measures them).
 """
@@ -19,7 +19,7 @@ import pytest
 from cell.bench.skill_cell import sim_cell
 from domain.perceived import PerceivedShoe
 from domain.scene import ShoeState, VisibleSide
-from skills.contact_place import plan_contact_place
+from skills.contact_place import plan_contact_place, plan_contact_place_first
 from skills.place import first_shoe_x_axis, plan_place_first, plan_place_second
 from skills.plan import MotionPlan, SkillContext
 from skills.push import plan_push
@@ -122,4 +122,20 @@ def test_contact_place_tips_into_the_box_with_z_towards_b(shoe_type: str) -> Non
             and truth.state is ShoeState.SIDE
             and float(truth.pose.z_axis @ cell.world.box.y_axis) > 0.7
         )
+    assert good >= 5, f"{shoe_type}: {good}/{len(SEEDS)} tipped in"
+
+
+@pytest.mark.parametrize("shoe_type", ["sports", "high_heel", "leather", "sandal"])
+def test_contact_place_first_tips_into_the_empty_box_sole_to_b_showing_the_wanted_side(shoe_type: str) -> None:
+    """The first shoe by contact: over wall B it tips onto its side, sole to B (Z = -Y_box), the face that
+    was towards B up."""
+    good = 0
+    for seed in SEEDS:
+        want = SIDES[seed % 2]
+        cell = sim_cell(shoe_type, "top+top", seed=seed)
+        _, result = cell.run(lambda ctx, shoe, want=want: plan_contact_place_first(ctx, shoe, want), "left")
+        assert result.ok, result.message
+        truth = cell.truth("left")
+        good += bool(truth.in_box and truth.state is ShoeState.SIDE and truth.visible_side is want
+                     and float(truth.pose.z_axis @ cell.world.box.y_axis) < -0.7)
     assert good >= 5, f"{shoe_type}: {good}/{len(SEEDS)} tipped in"

@@ -1,4 +1,4 @@
-"""take_out: a misplaced shoe comes out of the box onto free table, as it lay, and the pair is packed after all."""
+"""take_out and separate: set-down spots, grasps off a wall, the planners, and the whole loop in the simulator."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from domain.catalogue import load_shoe
 from domain.scene import Handedness, ShoeInScene, ShoePose, ShoeState, VisibleSide, rotation_x
 from hal.robot import default_robot
 from hal.sim.world import CellWorld
+from skills.pick import grasp_clear_of_walls
 from skills.plan import ArmMotion, GripperAction, SkillContext
 from skills.results import SkillPlanningError, SkillStatus
 from skills.take_out import (
@@ -23,7 +24,7 @@ from skills.take_out import (
     box_footprint,
     footprint,
     gap,
-    grasp_clear_of_walls,
+    plan_separate,
     plan_take_out,
     rectangle,
 )
@@ -98,11 +99,36 @@ def test_a_shoe_against_a_wall_is_grasped_a_little_off_centre_so_the_fingers_cle
     y_c = box.center[1] - box.size[1] / 2
     (shoe,) = ctx.perception.shoes
     middle = replace(shoe, position=np.array([box.center[0], box.center[1], 0.0]))
-    np.testing.assert_allclose(grasp_clear_of_walls(middle, box), middle.position[:2])
+    np.testing.assert_allclose(grasp_clear_of_walls(middle, box, DEFAULT_TAKE_OUT), middle.position[:2])
     near_c = replace(shoe, position=np.array([box.center[0], y_c + 0.020, 0.0]))
-    moved = grasp_clear_of_walls(near_c, box)
+    moved = grasp_clear_of_walls(near_c, box, DEFAULT_TAKE_OUT)
     assert moved[0] == pytest.approx(box.center[0])
     assert 0.0 < moved[1] - near_c.position[1] <= DEFAULT_TAKE_OUT.max_grasp_shift + 1e-9
+    # Beside the box, just outside wall C (a shoe the drop threw back): away from the box, as far as needed.
+    outside_c = replace(shoe, position=np.array([box.center[0], y_c - 0.004 - 0.010, 0.0]))
+    away = grasp_clear_of_walls(outside_c, box, DEFAULT_TAKE_OUT)
+    assert away[0] == pytest.approx(box.center[0])
+    assert outside_c.position[1] - away[1] == pytest.approx(0.025 + 0.003 + 0.002 - 0.010)
+    far = replace(shoe, position=np.array([box.center[0], y_c - 0.2, 0.0]))
+    np.testing.assert_allclose(grasp_clear_of_walls(far, box, DEFAULT_TAKE_OUT), far.position[:2])
+
+
+def test_a_shoe_grasped_off_its_midpoint_is_set_down_with_its_midpoint_on_the_target(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
+    """The carry turns the grasp offset with the shoe: the TCP releases off the target by the turned offset."""
+    from skills.pick import add_pick
+    from skills.place import add_place
+    from skills.plan import PlanBuilder
+
+    ctx, (shoe,) = context(shoe_in_scene(ShoeState.TOP, None, yaw=0.0))
+    builder = PlanBuilder(ctx, "take_out", 1.0)
+    at = np.asarray(shoe.position, dtype=float)[:2] + np.array([0.0, 0.02])
+    grasp = add_pick(builder, shoe, DEFAULT_TAKE_OUT, 0.3, at)
+    assert grasp.offset == pytest.approx((0.0, 0.02))
+    add_place(builder, grasp, np.pi / 2, np.array([0.45, -0.1, 0.0]), 0.2, DEFAULT_TAKE_OUT, 0.3, contact=False)
+    release = next(m for m in reversed(builder.steps) if isinstance(m, ArmMotion) and m.purpose == "lower into place")
+    tcp = default_robot().tcp_pose(release.segment.q[-1])
+    np.testing.assert_allclose(tcp[:2, 3], [0.45 - 0.02, -0.1], atol=1e-4)  # (0, 0.02) turned a quarter: (-0.02, 0)
 
 
 def _put_in_box(world: CellWorld, index: int, rotation: np.ndarray, against_c: bool) -> None:
@@ -152,3 +178,83 @@ def test_a_shoe_sole_up_in_the_box_is_taken_out_and_the_pair_packed(perception: 
         skills = [s["skill"] for s in summary["steps"]]
         assert skills[0] == "take_out" and skills.count("take_out") == 1, skills
         assert skills[-2:] == ["place_first", "place_second"], skills
+
+
+def _touching_pair(station: DirectStation, seed: int) -> None:
+    """top+side with the side shoe moved against the top one's flank (their footprints 2 mm apart), on the
+    flank where the perceived footprints touch too (a side shoe's toe-heel midpoint, which perception
+    measures, lies off its footprint's centre, towards its sole)."""
+    from behaviours.decisions import situation_from
+    from cell.station import OraclePerception
+
+    world = station.world
+    world.reset("top+side", seed=seed)
+    shoes = world.snapshot().shoes
+    top = next(i for i, s in enumerate(shoes) if s.state is ShoeState.TOP)
+    side = 1 - top
+    apart = 0.002 + (shoes[top].size.width + shoes[side].size.height) / 2
+    for flank in (-1.0, 1.0):
+        world.rest_shoe(top, 0.50, -0.12, 0.0, ShoeState.TOP)
+        world.rest_shoe(side, 0.50, -0.12 + flank * apart, 0.0, ShoeState.SIDE, shoes[side].visible_side)
+        a, b = world.footprints()
+        assert gap(a[:, :2], b[:, :2]) < 0.005  # they touch
+        if all(v.touching for v in situation_from(OraclePerception(world).perceive()).table):
+            return
+    raise AssertionError("no flank where the shoes are perceived touching")
+
+
+def test_touching_shoes_are_parted_before_anything_else_and_the_pair_packed() -> None:
+    """The whole loop: perceived touching, one shoe is lifted onto free table as it lay, then the pair is
+    placed as usual. Oracle perception: touching from the first frame, the camera sees one blob (it parts
+    two shoes only by where they lay in an earlier frame, perception.split; an instance detector is #15's)."""
+    for seed in range(2):
+        station = DirectStation.create("sports", "sports", seed=seed, perception="oracle")
+        try:
+            _touching_pair(station, seed)
+            summary = pack_pair(station, load_tree("sports"), "top+side", seed, reset=False)
+        finally:
+            station.close()
+        assert summary["success"], (seed, summary.get("failure"))
+        skills = [s["skill"] for s in summary["steps"]]
+        assert skills[0] == "separate" and skills.count("separate") == 1, skills
+        assert skills[1:] == ["place_first", "contact_place"], skills
+
+
+def test_an_emergency_stop_while_parting_touching_shoes_aborts_with_no_motion_after_it() -> None:
+    from cell.faults import FaultInjector, parse_faults
+
+    station = DirectStation.create("sports", "sports", seed=0)
+    injector = FaultInjector(parse_faults(["estop@1"]), seed=0).attach(station)
+    try:
+        _touching_pair(station, 0)
+        injector.begin_pair(0)
+        summary = pack_pair(station, load_tree("sports"), "top+side", 0, reset=False)
+    finally:
+        station.close()
+    assert [(f.name, f.skill) for f in injector.fired] == [("estop", "separate")]
+    assert not summary["success"] and summary["steps"][0]["skill"] == "separate"
+    assert summary["steps"][0]["result"] in ("canceled", "aborted", "execution_failure"), summary["steps"][0]
+    assert len(summary["steps"]) <= 2  # nothing but the stopped skill (and no go-home after an e-stop)
+    assert injector.motions.after(injector.stops[0][1]) == 0
+
+
+def test_separate_sets_a_table_shoe_down_clear_of_its_partner_and_refuses_a_box_shoe(
+        context: SceneContext, shoe_in_scene: Callable[..., ShoeInScene]) -> None:
+    ctx, (top, side) = context(shoe_in_scene(ShoeState.TOP, None, x=0.50, y=-0.10, yaw=0.0),
+                               shoe_in_scene(ShoeState.SIDE, VisibleSide.INSIDE, Handedness.RIGHT, x=0.50, y=-0.21,
+                                             yaw=0.0))
+    plan = plan_separate(ctx, side)
+    assert plan.skill == "separate" and plan.expected_state is ShoeState.SIDE
+    spot = np.array([plan.notes["spot_x"], plan.notes["spot_y"]])
+    assert gap(footprint(side, spot), footprint(top)) >= DEFAULT_TAKE_OUT.ample_room
+    # A retry (the first left them crowded) goes to the spot with the most room instead: farther off.
+    from skills.retry import MissKind, Retry
+
+    again = plan_separate(ctx, side, retry=Retry(1, MissKind.UNCHANGED))
+    spot_again = np.array([again.notes["spot_x"], again.notes["spot_y"]])
+    here = np.asarray(side.position, dtype=float)[:2]
+    assert np.linalg.norm(spot_again - here) > np.linalg.norm(spot - here)
+    in_box = replace(ctx, perception=replace(ctx.perception, shoes=(top,), shoes_in_box=(side,)))
+    with pytest.raises(SkillPlanningError, match="this one is in the box") as err:
+        plan_separate(in_box, side)
+    assert err.value.status is SkillStatus.PRECONDITION_FAILURE

@@ -96,7 +96,7 @@ def no_effect(world: FakeWorld, shoe: Shoe, step: decisions.Step) -> None:
 
 
 def dropped_on_table(world: FakeWorld, shoe: Shoe, step: decisions.Step) -> None:
-    shoe.x, shoe.y = 0.5, 0.0  # fell from the fingers on the way, same state
+    shoe.x, shoe.y = 0.5, 0.15  # fell from the fingers on the way, same state
 
 
 def contact_lands_on_table_top(world: FakeWorld, shoe: Shoe, step: decisions.Step) -> None:
@@ -124,17 +124,39 @@ def test_topple_without_effect_is_retried_and_counted(run: RunTree, fake_world: 
 
 def test_a_topple_without_effect_is_retried_on_the_other_shoe_then_harder(
         run: RunTree, fake_world: type[FakeWorld]) -> None:
-    """top+top: either shoe will do, so the retry takes the other one; the third try is the second retry,
-    planned harder (skills.retry) because the last one left its shoe as it was."""
+    """top+top without the contact method: either shoe will do, so the retry takes the other one; the third
+    try is the second retry, planned harder (skills.retry) because the last one left its shoe as it was."""
     from skills.retry import MissKind, Retry
 
     world = fake_world.of("top+top", faults={0: no_effect, 1: no_effect})
-    root, progress, skills = run(world)
+    root, progress, skills = run(world, use_contact=False)
     assert root.status == Status.SUCCESS and world.packed, progress.failure
     topples = [s for s in skills.planned if s.skill == decisions.TOPPLE_TOP]
-    assert len(topples) == 3 and topples[0].shoe is not None and topples[1].shoe is not None
+    assert len(topples) >= 3 and topples[0].shoe is not None and topples[1].shoe is not None
     assert topples[0].shoe.xy != topples[1].shoe.xy  # the other shoe
-    assert [t.retry for t in topples] == [None, Retry(1, MissKind.UNCHANGED), Retry(2, MissKind.UNCHANGED)]
+    assert [t.retry for t in topples[:3]] == [None, Retry(1, MissKind.UNCHANGED), Retry(2, MissKind.UNCHANGED)]
+    assert progress.fallbacks == []
+
+
+def test_top_shoes_that_will_not_topple_go_in_by_two_contact_drops(
+        run: RunTree, fake_world: type[FakeWorld]) -> None:
+    """top+top with the contact method: after two failed topples (one per shoe) a top shoe goes first into the
+    box by a drop over wall B, the other by the usual drop over wall C; no third topple."""
+    world = fake_world.of("top+top", faults={0: no_effect, 1: no_effect})
+    root, progress, skills = run(world)
+    assert root.status == Status.SUCCESS and world.packed, progress.failure
+    assert [s.skill for s in progress.steps] == ["topple_top", "topple_top", "contact_place_first", "contact_place"]
+    assert len(progress.fallbacks) == 1 and "contact drop over wall B" in progress.fallbacks[0]
+    first = next(s for s in skills.planned if s.skill == decisions.CONTACT_PLACE_FIRST)
+    assert first.want_visible is VisibleSide.OUTSIDE  # the tree's preferred side: either pairs
+
+
+def test_the_open_loop_does_not_fall_back_to_a_first_contact_drop(
+        run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = fake_world.of("top+top", faults={0: no_effect, 1: no_effect})
+    root, progress, _ = run(world, max_retries_per_step=0)
+    assert root.status == Status.FAILURE and not world.packed
+    assert [s.skill for s in progress.steps] == ["topple_top", "go_home"] and progress.fallbacks == []
 
 
 def test_a_push_that_twice_leaves_the_shoe_sole_up_tries_the_other_face(
@@ -293,13 +315,13 @@ def test_tree_chooses_the_same_first_step_as_the_reference_in_every_situation(
 
 def test_a_contact_drop_that_keeps_missing_hands_the_pair_to_the_toppling_path(
         run: RunTree, fake_world: type[FakeWorld]) -> None:
-    # Every contact drop falls back on the table; after its retries the pair goes on without the contact
-    # method: the top shoe is toppled to its side and placed like a side shoe.
-    world = fake_world.of("top+side", faults={n: contact_lands_on_table_top for n in range(1, 4)})
+    # Every contact drop falls back on the table; after the second miss (decisions.NO_CONTACT_AFTER) the pair
+    # goes on without the contact method: the top shoe is toppled to its side and placed like a side shoe.
+    world = fake_world.of("top+side", faults={n: contact_lands_on_table_top for n in range(1, 3)})
     root, progress, _ = run(world)
     assert root.status == Status.SUCCESS and world.packed
     skills = [s.skill for s in progress.steps]
-    assert skills == ["place_first"] + ["contact_place"] * 3 + ["topple_top", "place_second"]
+    assert skills == ["place_first"] + ["contact_place"] * 2 + ["topple_top", "place_second"]
     assert progress.fallbacks and "without the contact method" in progress.fallbacks[0]
 
 
@@ -322,3 +344,27 @@ def _tick_until_planned(tree: py_trees.trees.BehaviourTree, skills: Any) -> None
         return False
 
     wait_until(planned_or_done, "the tree planning or finishing", timeout=5.0, poll_s=0.0002)
+
+
+def _touching(world: FakeWorld) -> FakeWorld:
+    world.shoes[1].x, world.shoes[1].y = world.shoes[0].x, world.shoes[0].y - 0.105  # 5 mm of table between them
+    return world
+
+
+def test_touching_shoes_are_parted_first_and_the_separation_is_judged_by_the_room_it_made(
+        run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = _touching(fake_world.of("side+side-io"))
+    root, progress, _ = run(world)
+    assert root.status == Status.SUCCESS and world.packed, progress.failure
+    assert [(s.skill, s.goal) for s in progress.steps] == [
+        ("separate", "achieved"), ("place_first", "achieved"), ("place_second", "achieved")]
+    assert progress.retries == 0
+
+
+def test_a_separation_that_left_the_shoes_touching_is_missed_and_tried_again(
+        run: RunTree, fake_world: type[FakeWorld]) -> None:
+    world = _touching(fake_world.of("side+side-io", faults={0: no_effect}))
+    root, progress, _ = run(world)
+    assert root.status == Status.SUCCESS and world.packed, progress.failure
+    assert [(s.skill, s.goal) for s in progress.steps][:2] == [("separate", "missed"), ("separate", "achieved")]
+    assert progress.retries == 1

@@ -42,6 +42,7 @@ subtrees:
                 memory: true
                 children:
                   - subtree: recovery_stage
+                  - subtree: separation_stage
                   - subtree: placement_stage
                   - subtree: pre_placement_stage
                   - sequence:
@@ -58,6 +59,14 @@ subtrees:
       children:
         - condition: {name: "Box holds a misplaced shoe?", check: box_misplaced}
         - skill: {name: Take out, skill: take_out}
+
+  separation_stage:
+    sequence:
+      name: Room to work (touching shoes apart)
+      memory: true
+      children:
+        - condition: {name: "Shoe touching, or its roll blocked?", check: needs_room}
+        - skill: {name: Separate, skill: separate}
 
   placement_stage:
     selector:
@@ -86,6 +95,14 @@ subtrees:
               - condition: {name: "Contact allowed?", check: contact_allowed}
               - condition: {name: "Table shoe top?", check: table_shoe_top}
               - skill: {name: Contact place, skill: contact_place}
+        - sequence:
+            name: First shoe top, by contact (edge at P_B)
+            memory: true
+            children:
+              - condition: {name: "Box empty?", check: box_empty}
+              - condition: {name: "First by contact?", check: first_by_contact}
+              - condition: {name: "Top shoe on the table?", check: has_top_shoe}
+              - skill: {name: Contact place first, skill: contact_place_first}
 
   pre_placement_stage:
     selector:

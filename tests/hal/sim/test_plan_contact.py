@@ -78,3 +78,22 @@ def test_in_the_world_a_shoe_dropped_onto_its_partner_pushes_it_and_they_never_o
     assert any(e["event"] == "shoved" and e["shoe"] == world._shoes[0].name for e in world.events)
     a, b = _footprint_rect(world, 0), _footprint_rect(world, 1)
     assert gap(a, b) > -0.004, gap(a, b)
+
+
+def test_a_shoe_over_the_box_is_not_shoved_through_its_walls() -> None:
+    """A shoe in the box that pokes above the rim (so not "in the box") is the walls' to hold: a shoe that
+    lands beside the box across it pushes nothing (the plan-view contact knows only the walls' outsides)."""
+    model = load_shoe("sports")
+    world = CellWorld(model, load_box(model.default_box), seed=3)
+    world.reset("top+top")
+    c = np.asarray(world.box.center, dtype=float)
+    hand = world.snapshot().shoes[0].handedness
+    world.place_shoe(0, ShoePose.on_table(c[0], c[1], 0.0, ShoeState.TOP, None, hand, z=0.05), in_box=False)
+    assert world._over_box(world._shoes[0]) and not world._shoes[0].in_box
+    held = world.snapshot().shoes[1].handedness
+    world.place_shoe(1, ShoePose.on_table(c[0], c[1] - 0.2, 0.0, ShoeState.TOP, None, held))
+    assert not world._over_box(world._shoes[1])
+    before = world._shoes[0].position.copy()
+    world._shove_others(1, (np.array([c[0], c[1], 0.05]), np.eye(3)))  # it came from right across the first
+    np.testing.assert_allclose(world._shoes[0].position, before)
+    assert not any(e["event"] == "shoved" for e in world.events)
