@@ -177,7 +177,7 @@ class Assess(py_trees.behaviour.Behaviour):
         pending, progress.pending = progress.pending, None
         if pending is not None:
             now = decisions.remaining_steps(sit, params)
-            if pending.skill == decisions.SEPARATE:  # its goal is room to work, which the ideal path takes as given
+            if pending.skill in decisions.RELOCATING_SKILLS:  # its goal is room to work, which the ideal path takes as given
                 missed = decisions.crowded(sit) or now > pending.remaining_before
             else:
                 missed = now > pending.remaining_before - 1

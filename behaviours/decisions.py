@@ -25,7 +25,7 @@ from domain.perceived import KEYPOINT_NAMES, PerceivedShoe, Perception
 from domain.scene import ShoeState, VisibleSide
 from skills import registry
 from skills.geometry import side_state_z
-from skills.registry import Selection, SideAfter
+from skills.registry import Kind, Selection, SideAfter
 from skills.results import SkillPlanningError
 from skills.retry import MissKind, Retry
 
@@ -42,6 +42,8 @@ GO_HOME = registry.GO_HOME
 SKILLS: tuple[str, ...] = registry.names()
 """Registered skill names (skills.registry.SKILLS, in its order): what a tree's skill leaf may name."""
 TOPPLING_SKILLS = frozenset(n for n, s in registry.SKILLS.items() if s.toppling)
+RELOCATING_SKILLS = frozenset(n for n, s in registry.SKILLS.items() if s.kind is Kind.RELOCATION)
+"""Skills that move a shoe elsewhere on the table as it lay: their goal is room to work (:func:`crowded`)."""
 SHOE_SKILLS = frozenset(n for n, s in registry.SKILLS.items() if s.selection is not Selection.NONE)
 
 
@@ -472,12 +474,12 @@ def ideal_outcome(sit: Situation, step: Step) -> Situation:
     side = {SideAfter.CHOSEN: step.want_visible, SideAfter.NONE: None, SideAfter.KEPT: shoe.visible_side,
             SideAfter.OPPOSITE_FIRST: _opposite_of_first(sit)}[outcome.side]
     after = replace(shoe, state=outcome.state or shoe.state, visible_side=side, in_box=outcome.in_box,
-                    heading=None if outcome.in_box else shoe.heading,  # placed head to toe by the planner
-                    touching=False, roll_blocked=False)
-    table = tuple(replace(s, touching=False, roll_blocked=False)  # moved apart, or to room, if it was crowded
-                  for s in sit.table if s is not shoe)
+                    heading=None if outcome.in_box else shoe.heading)  # placed head to toe by the planner
+    table = tuple(s for s in sit.table if s is not shoe)
     box = tuple(s for s in sit.box if s is not shoe)
-    return Situation(table, box + (after,)) if outcome.in_box else Situation(table + (after,), box)
+    moved = (replace(sit, table=table, box=box + (after,)) if outcome.in_box
+             else replace(sit, table=table + (after,), box=box))
+    return uncrowded(moved)  # moved apart, or to room, if it was crowded
 
 
 def _opposite_of_first(sit: Situation) -> VisibleSide | None:

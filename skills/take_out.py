@@ -117,11 +117,15 @@ def set_down_spots(perception: Perception, shoe: PerceivedShoe, box: PerceivedBo
         room = min(gap(footprint(shoe, spot), other) for other in others)
         if room >= params.clearance:
             scored.append((room, spot))
-    scored.sort(key=lambda s: -s[0])
-    if near:
-        here = np.asarray(shoe.position, dtype=float)[:2]
-        scored.sort(key=lambda s: (s[0] < params.ample_room, float(np.linalg.norm(s[1] - here))
-                                   if s[0] >= params.ample_room else -s[0]))
+    here = np.asarray(shoe.position, dtype=float)[:2]
+
+    def order(entry: tuple[float, NDArray[np.float64]]) -> tuple[bool, float]:
+        room, spot = entry
+        if near and room >= params.ample_room:
+            return False, float(np.linalg.norm(spot - here))
+        return True, -room
+
+    scored.sort(key=order)
     return [spot for _, spot in scored]
 
 
